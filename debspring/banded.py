@@ -1,0 +1,134 @@
+"""Banded storage and O(N) assembly of node-chain Jacobians.
+
+A chain of nodes with 2 DOFs each and 3-node bending stencils couples DOF 2i only to
+DOFs 2i-4 ... 2i+5, so every Jacobian of the beam, including the mass-modified one
+(whose 2x2 node blocks mix the two rows of a node), fits LAPACK band storage with
+5 sub- and 5 super-diagonals (Golub & Van Loan 2013, sec. 4.3). Assembly scatters
+element matrices with one ``numpy.bincount`` over precomputed indices, and a step
+solves with ``scipy.linalg.solve_banded`` (LAPACK gbsv): O(N) work, no dense matrix.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: Sub- and super-diagonals of every chain Jacobian.
+HALF_BANDWIDTH = 5
+
+
+def _flat_band_index(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int) -> NDArray[np.int64]:
+    """Index into the flattened (2u+1, n) band array of entry (row, col): ab[u + r - c, c]."""
+    return (HALF_BANDWIDTH + rows - cols) * n + cols
+
+
+class ChainLayout:
+    """Scatter plan of a chain of ``n_nodes`` nodes into band storage.
+
+    Parameters
+    ----------
+    n_nodes : int
+        Number of nodes; the chain has ``n_nodes - 1`` stretching elements (edges) and
+        ``n_nodes - 2`` bending elements (interior nodes).
+    """
+
+    def __init__(self, n_nodes: int) -> None:
+        self.n_nodes = n_nodes
+        self.n_dofs = n = 2 * n_nodes
+        self.shape = (2 * HALF_BANDWIDTH + 1, n)
+        self.stretch_nodes = np.stack([np.arange(n_nodes - 1), np.arange(1, n_nodes)], axis=1)
+        self.bend_nodes = np.stack(
+            [np.arange(n_nodes - 2), np.arange(1, n_nodes - 1), np.arange(2, n_nodes)], axis=1)
+        self.stretch_dofs = self._dofs(self.stretch_nodes)
+        self.bend_dofs = self._dofs(self.bend_nodes)
+        self._stretch_band = self._element_index(self.stretch_dofs)
+        self._bend_band = self._element_index(self.bend_dofs)
+        node_dofs = self._dofs(np.arange(n_nodes)[:, None])
+        self._node_band = self._element_index(node_dofs)
+        self._diagonal = _flat_band_index(np.arange(n), np.arange(n), n)
+
+    @staticmethod
+    def _dofs(nodes: NDArray[np.int64]) -> NDArray[np.int64]:
+        return (2 * nodes[:, :, None] + np.arange(2)).reshape(len(nodes), -1)
+
+    def _element_index(self, dofs: NDArray[np.int64]) -> NDArray[np.int64]:
+        rows = np.broadcast_to(dofs[:, :, None], dofs.shape + (dofs.shape[1],))
+        cols = np.broadcast_to(dofs[:, None, :], rows.shape)
+        return _flat_band_index(rows, cols, self.n_dofs).ravel()
+
+    def gradient(self, stretch_grad: Array, bend_grad: Array) -> Array:
+        """Assemble element gradients (E, 4) and (E, 6) into a (2N,) vector."""
+        idx = np.concatenate([self.stretch_dofs.ravel(), self.bend_dofs.ravel()])
+        vals = np.concatenate([stretch_grad.ravel(), bend_grad.ravel()])
+        return np.bincount(idx, vals, minlength=self.n_dofs)
+
+    def hessian(self, stretch_hess: Array, bend_hess: Array, node_blocks: Array | None = None,
+                diagonal: Array | float | None = None) -> Array:
+        """Assemble element matrices into band storage.
+
+        Parameters
+        ----------
+        stretch_hess, bend_hess : (E, 4, 4) and (E, 6, 6) arrays
+            Element matrices (already row-weighted if a mass modification applies).
+        node_blocks : (N, 2, 2) array, optional
+            Node-local 2x2 blocks added on the block diagonal.
+        diagonal : (2N,) array or float, optional
+            Added to the main diagonal.
+
+        Returns
+        -------
+        (11, 2N) array in LAPACK band storage, ``ab[5 + i - j, j] = A[i, j]``.
+        """
+        idx = [self._stretch_band, self._bend_band]
+        vals = [stretch_hess.ravel(), bend_hess.ravel()]
+        if node_blocks is not None:
+            idx.append(self._node_band)
+            vals.append(node_blocks.ravel())
+        ab = np.bincount(np.concatenate(idx), np.concatenate(vals),
+                         minlength=self.shape[0] * self.shape[1])
+        if diagonal is not None:
+            ab[self._diagonal] += diagonal
+        return ab.reshape(self.shape)
+
+    def row_weight(self, stretch_hess: Array, bend_hess: Array, weights: Array) -> tuple[Array, Array]:
+        """Left-multiply each node's rows by its 2x2 ``weights`` block (N, 2, 2).
+
+        This is how the block-diagonal mass modification W = M^-1 S enters the Jacobian
+        without leaving band storage.
+        """
+        return (_weight(stretch_hess, weights[self.stretch_nodes]),
+                _weight(bend_hess, weights[self.bend_nodes]))
+
+
+def _weight(hess: Array, w: Array) -> Array:
+    n_el, k = w.shape[:2]
+    rows = hess.reshape(n_el, k, 2, 2 * k)
+    return np.einsum("ekab,ekbj->ekaj", w, rows).reshape(hess.shape)
+
+
+def to_dense(ab: Array) -> Array:
+    """Dense (n, n) matrix of a band-storage array (for tests and the dense benchmark)."""
+    u = HALF_BANDWIDTH
+    n = ab.shape[1]
+    a = np.zeros((n, n))
+    for k in range(-u, u + 1):  # loop over the 11 diagonals, not over nodes
+        d = ab[u - k, max(k, 0): n + min(k, 0)]
+        a += np.diag(d, k)
+    return a
+
+
+def solve(ab: Array, rhs: Array, method: str = "banded") -> Array:
+    """Solve A x = rhs for a band-storage A.
+
+    ``method="banded"`` is LAPACK gbsv (O(N)); ``"dense"`` expands A and calls
+    ``numpy.linalg.solve`` (O(N^3)), the approach of py-dismech, kept for benchmarks.
+    """
+    if method == "banded":
+        return scipy.linalg.solve_banded((HALF_BANDWIDTH, HALF_BANDWIDTH), ab, rhs,
+                                         overwrite_ab=True, check_finite=False)
+    if method == "dense":
+        return np.linalg.solve(to_dense(ab), rhs)
+    raise ValueError(f"linear solver method must be 'banded' or 'dense', got {method!r}")

@@ -1,0 +1,88 @@
+"""Constraints by mass modification (Baraff & Witkin 1998, "Large steps in cloth
+simulation", sec. 5).
+
+Each node carries a 2x2 projector S_i onto the directions it may accelerate in: I for a
+free node, I - n n^T for a node held along the unit normal n, 0 for a fixed node. The
+modified inverse mass is W_i = S_i / m_i and the constrained velocity components are
+prescribed: (I - S_i) v_i = (I - S_i) z_i. Solving with W in place of M^-1 satisfies
+the constraint exactly inside the Newton solve instead of by a penalty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import checks
+
+Array = NDArray[np.float64]
+
+
+class Constraints:
+    """Per-node velocity constraints of a chain of ``n_nodes`` nodes.
+
+    Attributes
+    ----------
+    projector : (N, 2, 2) array
+        S_i, the allowed directions of each node (-).
+    velocity : (N, 2) array
+        Prescribed velocity z_i, m/s; only its constrained part (I - S_i) z_i is used.
+    """
+
+    def __init__(self, n_nodes: int) -> None:
+        self.n_nodes = checks.integer_at_least("n_nodes", n_nodes, 1)
+        self.projector = np.broadcast_to(np.eye(2), (n_nodes, 2, 2)).copy()
+        self.velocity = np.zeros((n_nodes, 2))
+
+    def copy(self) -> "Constraints":
+        """An independent copy."""
+        c = Constraints(self.n_nodes)
+        c.projector[:] = self.projector
+        c.velocity[:] = self.velocity
+        return c
+
+    def _nodes(self, nodes: int | Iterable[int]) -> NDArray[np.int64]:
+        idx = np.atleast_1d(np.asarray(nodes, dtype=int))
+        if idx.size and (idx.min() < -self.n_nodes or idx.max() >= self.n_nodes):
+            raise ValueError(f"nodes must index 0..{self.n_nodes - 1}, got {nodes!r}")
+        return idx % self.n_nodes
+
+    def fix(self, nodes: int | Iterable[int], velocity: ArrayLike = (0.0, 0.0)) -> "Constraints":
+        """Prescribe the whole velocity of ``nodes`` (m/s); returns self for chaining."""
+        idx = self._nodes(nodes)
+        self.projector[idx] = 0.0
+        self.velocity[idx] = np.asarray(velocity, float)
+        return self
+
+    def slide(self, nodes: int | Iterable[int], normal: ArrayLike,
+              normal_velocity: float | ArrayLike = 0.0) -> "Constraints":
+        """Prescribe the velocity of ``nodes`` along the unit ``normal`` (m/s); free along
+        the tangent. ``normal`` is one 2-vector or one per node."""
+        idx = self._nodes(nodes)
+        n = np.broadcast_to(np.asarray(normal, float), (len(idx), 2))
+        norm = np.linalg.norm(n, axis=1)
+        if np.any(norm <= 0) or not np.all(np.isfinite(norm)):
+            raise ValueError(f"normal must be a nonzero finite 2-vector, got {normal!r}")
+        n = n / norm[:, None]
+        self.projector[idx] = np.eye(2) - n[:, :, None] * n[:, None, :]
+        vn = np.broadcast_to(np.asarray(normal_velocity, float), (len(idx),))
+        self.velocity[idx] = vn[:, None] * n
+        return self
+
+    def release(self, nodes: int | Iterable[int]) -> "Constraints":
+        """Free ``nodes`` again; returns self."""
+        idx = self._nodes(nodes)
+        self.projector[idx] = np.eye(2)
+        self.velocity[idx] = 0.0
+        return self
+
+    @property
+    def constrained_velocity(self) -> Array:
+        """(I - S_i) z_i for every node, m/s."""
+        return self.velocity - np.einsum("nab,nb->na", self.projector, self.velocity)
+
+    def weights(self, masses: Array) -> Array:
+        """Modified inverse masses W_i = S_i / m_i, (N, 2, 2) in 1/kg."""
+        return self.projector / masses[:, None, None]

@@ -1,0 +1,76 @@
+"""Element-wise discrete gradients: the forces of the energy-conserving midpoint scheme.
+
+Plain implicit midpoint conserves quadratic energies only; with the stiff, nonlinear
+axial springs of a nearly inextensible card its energy drifts and can blow up. A
+discrete gradient F(q0, q1) with F . (q1 - q0) = U(q1) - U(q0) makes the midpoint
+scheme conserve energy exactly for any U (Gonzalez 1996, "Time integration and discrete
+Hamiltonian systems", J. Nonlinear Sci. 6; McLachlan, Quispel & Robidoux 1999).
+
+Here the midpoint gradient of each element is corrected along its own deformation
+w = A d (d the element's displacement over the step, A removing the element's mean
+translation):
+
+    F_e = grad U_e(q_mid) + c_e A d,   c_e = (U_e(q1) - U_e(q0) - grad U_e(q_mid) . d) / (d . A d).
+
+Summed over elements F . d = U(q1) - U(q0); every correction sums to zero over its
+nodes, so linear momentum is conserved too; being element-local, the Jacobian keeps
+the band. c_e = O(|d|) is set to zero when its numerator is at round-off level.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .beam import DiscreteBeam, ElasticState
+
+Array = NDArray[np.float64]
+EPS = np.finfo(float).eps
+
+
+def _centering(k: int) -> Array:
+    """A = I - (1/k) 1 1^T (x) I2: removes an element's mean translation, (2k, 2k)."""
+    return np.eye(2 * k) - np.kron(np.full((k, k), 1.0 / k), np.eye(2))
+
+
+_A = {2: _centering(2), 3: _centering(3)}
+
+
+def _element(u0: Array, u1: Array, gm: Array, g1: Array, hm: Array | None, d: Array,
+             k: int) -> tuple[Array, Array | None]:
+    """Discrete gradient (E, 2k) and, if ``hm`` is given, its Jacobian d/dq1 (E, 2k, 2k)."""
+    ad = (d.reshape(len(d), k, 2) - d.reshape(len(d), k, 2).mean(axis=1, keepdims=True)).reshape(d.shape)
+    dad = np.einsum("ei,ei->e", d, ad)
+    num = u1 - u0 - np.einsum("ei,ei->e", gm, d)
+    active = (np.abs(num) > 64.0 * EPS * (np.abs(u0) + np.abs(u1))) & (dad > 0.0)
+    c = np.where(active, num / np.where(active, dad, 1.0), 0.0)
+    force = gm + c[:, None] * ad
+    if hm is None:
+        return force, None
+    hd = np.einsum("eij,ej->ei", hm, d)
+    dc = (g1 - gm - 0.5 * hd - 2.0 * c[:, None] * ad) / np.where(active, dad, 1.0)[:, None]
+    dc[~active] = 0.0
+    jac = 0.5 * hm + c[:, None, None] * _A[k] + ad[:, :, None] * dc[:, None, :]
+    return force, jac
+
+
+def midpoint_forces(beam: DiscreteBeam, q0: Array, q1: Array, u0: tuple[Array, Array],
+                    hessian: bool) -> ElasticState:
+    """Discrete gradient of the elastic energy between ``q0`` and ``q1`` (N, 2), m.
+
+    ``u0`` is (stretch, bend) element energies at q0. The returned state holds the total
+    energy at q1, the discrete gradient (N) and, with ``hessian``, twice its Jacobian with
+    respect to q1 (so that, like a midpoint Hessian, it enters with the factor h/4).
+    """
+    mid = beam.elements(0.5 * (q0 + q1), hessian)
+    end = beam.elements(q1, False)
+    d = (q1 - q0).reshape(-1, 2)
+    layout = beam.layout
+    ds = d[layout.stretch_nodes].reshape(-1, 4)
+    db = d[layout.bend_nodes].reshape(-1, 6)
+    fs, js = _element(u0[0], end.stretch_energy, mid.stretch_grad, end.stretch_grad,
+                      mid.stretch_hess, ds, 2)
+    fb, jb = _element(u0[1], end.bend_energy, mid.bend_grad, end.bend_grad, mid.bend_hess, db, 3)
+    grad = layout.gradient(fs, fb)
+    return ElasticState(float(end.stretch_energy.sum()), float(end.bend_energy.sum()), grad,
+                        None if js is None else 2.0 * js, None if jb is None else 2.0 * jb)

@@ -1,0 +1,80 @@
+"""External node forces with their node-local Jacobians.
+
+A force acts on each node through that node's own position and velocity only, so its
+Jacobians are 2x2 blocks on the diagonal and the implicit system stays banded.
+Every force returns ``NodeForce(force, d_position, d_velocity)``: (N, 2) in N and
+(N, 2, 2) blocks in N/m and N s/m (None where the force does not depend on it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import checks
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NodeForce:
+    """Force on each node (N, 2) in N with optional Jacobian blocks (N, 2, 2)."""
+
+    force: Array
+    d_position: Array | None = None
+    d_velocity: Array | None = None
+
+
+class Force(Protocol):
+    """Anything with ``evaluate(t, positions, velocities, masses) -> NodeForce``."""
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        """Force at time ``t`` (s), positions (N, 2) m, velocities (N, 2) m/s, masses (N,) kg."""
+        ...
+
+
+@dataclass(frozen=True)
+class Gravity:
+    """Uniform gravity m_i g, with g in m/s^2 (default 9.81 m/s^2 along -y)."""
+
+    g: tuple[float, float] = (0.0, -9.81)
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        return NodeForce(masses[:, None] * np.asarray(self.g, float))
+
+
+@dataclass(frozen=True)
+class ViscousDamping:
+    """Viscous damping -gamma m_i v_i of each node by its own velocity.
+
+    ``rate`` gamma is in 1/s; proportional to the node masses, it damps the same per unit
+    length whatever the node count. (The paper's code damped every node with one node's
+    velocity, an index bug not repeated here.)
+    """
+
+    rate: float
+
+    def __post_init__(self) -> None:
+        checks.nonnegative("damping rate", self.rate)
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        c = self.rate * masses
+        return NodeForce(-c[:, None] * velocities, None, -c[:, None, None] * np.eye(2))
+
+
+@dataclass(frozen=True)
+class PointForce:
+    """A force (N) on one node, constant or a function of time t (s)."""
+
+    node: int
+    value: tuple[float, float] | Callable[[float], ArrayLike]
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        f = np.zeros_like(positions)
+        v = self.value(t) if callable(self.value) else self.value
+        f[self.node] = np.asarray(v, float)
+        return NodeForce(f)

@@ -1,0 +1,296 @@
+"""Time integrators behind one interface, with constraints by mass modification.
+
+Implicit schemes solve for the end-of-step velocity v1 with Newton's method. Written
+for a node with modified inverse mass W = S/m (Baraff & Witkin 1998, sec. 5) and
+constrained velocity z, each scheme is
+
+    r(v1) = v1 - [S v_pred + (I - S) z] - gamma h W F(q_eval(v1), v_eval(v1), t_eval) = 0,
+
+with q_eval = q_base + beta h v1 and v_eval = v_base + theta v1:
+
+* implicit Euler (the paper's scheme; Hairer & Wanner 1996, IV.3):
+  v_pred = v0, gamma = 1, q_eval = q1 = q0 + h v1;
+* implicit midpoint (symplectic, conserves quadratic invariants; Hairer, Lubich & Wanner
+  2006, ch. VI.3): force at q0 + h(v0 + v1)/4 and (v0 + v1)/2, then q1 = q0 + h(v0 + v1)/2;
+  its energy drifts, even blows up, with the stiff nonlinear axial springs of a card;
+* energy-conserving midpoint: the same with element-wise discrete-gradient forces
+  (Gonzalez 1996), exact energy and linear-momentum conservation;
+* BDF2 (Hairer & Wanner 1996, III.1): q1 = (4 q0 - q_-1)/3 + (2h/3) v1,
+  v_pred = (4 v0 - v_-1)/3, gamma = 2/3, started (and restarted after a step change)
+  with implicit Euler;
+* explicit velocity Verlet (symplectic, stable only for h < 2/omega_max; Hairer, Lubich
+  & Wanner 2006, I.1.4), kept to show where explicit integration fails.
+
+The Jacobian I + gamma h W (beta h K - theta dF/dv) is assembled in band storage, so a
+Newton iteration costs O(N).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import checks, newton
+from .constraints import Constraints
+from .discrete_gradient import midpoint_forces
+from .errors import ConvergenceError
+from .newton import NewtonOptions
+from .system import State, System
+
+Array = NDArray[np.float64]
+EPS = np.finfo(float).eps
+
+#: Names accepted by :func:`make_integrator`.
+INTEGRATORS = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2", "verlet")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """A completed step: the new ``state``, the constraint ``reaction`` on each node (N, 2)
+    in N (what the constraints push with; zero on free nodes up to the Newton tolerance),
+    and the ``newton_iterations`` it took (summed over halved sub-steps)."""
+
+    state: State
+    reaction: Array
+    newton_iterations: int
+
+
+@dataclass(frozen=True)
+class _Stencil:
+    """Coefficients of one implicit scheme for one step (see the module docstring)."""
+
+    v_pred: Array
+    gamma: float
+    q_base: Array
+    beta: float
+    v_base: Array
+    theta: float
+    t_eval: float
+    q_end_base: Array
+    beta_end: float
+
+
+class Integrator(ABC):
+    """One time step of a :class:`~debspring.system.System` under constraints.
+
+    Parameters
+    ----------
+    newton_options : NewtonOptions, optional
+        Tolerance, iteration cap, line search and linear solver of implicit schemes.
+    max_halvings : int
+        How many times a failed step is split in two before :class:`ConvergenceError`.
+    """
+
+    name: str = ""
+
+    def __init__(self, newton_options: NewtonOptions | None = None, max_halvings: int = 6) -> None:
+        self.newton_options = newton_options or NewtonOptions()
+        self.max_halvings = checks.integer_at_least("max_halvings", max_halvings, 0)
+
+    def advance(self, system: System, state: State, dt: float,
+                constraints: Constraints | None = None) -> StepResult:
+        """Advance ``state`` by ``dt`` (s), halving the step where Newton fails.
+
+        Raises
+        ------
+        ConvergenceError
+            When even ``dt / 2**max_halvings`` does not converge; it names the time,
+            the step and the residual.
+        """
+        dt = checks.positive("dt", dt)
+        if constraints is None:
+            constraints = Constraints(system.beam.n_nodes)
+        return self._advance(system, state, dt, constraints, 0)
+
+    def _advance(self, system: System, state: State, dt: float, constraints: Constraints,
+                 depth: int) -> StepResult:
+        result, residual = self.step(system, state, dt, constraints)
+        if result is not None:
+            return result
+        if depth >= self.max_halvings:
+            raise ConvergenceError(f"{self.name} step failed after {depth} halvings",
+                                   time=state.t, dt=dt, residual=residual)
+        first = self._advance(system, state, 0.5 * dt, constraints, depth + 1)
+        second = self._advance(system, first.state, 0.5 * dt, constraints, depth + 1)
+        end = second.state
+        # the step size seen from outside is dt again: a multistep history of dt/2 is stale
+        state_out = State(end.t, end.positions, end.velocities, None)
+        return StepResult(state_out, second.reaction,
+                          first.newton_iterations + second.newton_iterations)
+
+    @abstractmethod
+    def step(self, system: System, state: State, dt: float,
+             constraints: Constraints) -> tuple[StepResult | None, float]:
+        """One attempt at a step of ``dt``; (None, residual) when it fails."""
+
+
+class _Implicit(Integrator):
+    """Newton on the end-of-step velocity for any one-force-evaluation scheme."""
+
+    @abstractmethod
+    def stencil(self, state: State, dt: float) -> _Stencil:
+        """The scheme's coefficients for a step of ``dt`` from ``state``."""
+
+    def step(self, system: System, state: State, dt: float,
+             constraints: Constraints) -> tuple[StepResult | None, float]:
+        st = self.stencil(state, dt)
+        beam, layout = system.beam, system.beam.layout
+        masses = system.masses
+        w = constraints.weights(masses)
+        s = constraints.projector
+        v_hat = np.einsum("nab,nb->na", s, st.v_pred) + constraints.constrained_velocity
+        gh = st.gamma * dt
+
+        elastic_at = self._elastic_forces(beam, state, st, dt)
+
+        def forces(v1: Array, hessian: bool):
+            q = st.q_base + st.beta * dt * v1
+            v = st.v_base + st.theta * v1
+            elastic = elastic_at(q, v1, hessian)
+            ext = system.external(st.t_eval, q, v)
+            f = ext.force - elastic.gradient.reshape(-1, 2)
+            r = v1 - v_hat - gh * np.einsum("nab,nb->na", w, f)
+            return r, f, elastic, ext
+
+        def residual(x: Array) -> Array:
+            return forces(x.reshape(-1, 2), False)[0].ravel()
+
+        def system_fn(x: Array):
+            r, _, elastic, ext = forces(x.reshape(-1, 2), True)
+            hs, hb = layout.row_weight(elastic.stretch_hess, elastic.bend_hess, w)
+            c = gh * st.beta * dt
+            blocks = None
+            if ext.d_position is not None or ext.d_velocity is not None:
+                dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
+                dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
+                blocks = -gh * np.einsum("nab,nbc->nac", w, dfx + dfv)
+            return r.ravel(), layout.hessian(c * hs, c * hb, blocks, diagonal=1.0)
+
+        f0 = forces(state.velocities, False)[1]
+        tol = self._tolerance(system, v_hat, gh * np.einsum("nab,nb->na", w, f0), gh)
+        x0 = v_hat.ravel()
+        res = newton.solve(system_fn, residual, x0, tol, self.newton_options,
+                           step_tol=1e3 * EPS * (np.max(np.abs(v_hat)) + tol))
+        if not res.converged:
+            return None, res.residual
+        v1 = res.x.reshape(-1, 2)
+        q1 = st.q_end_base + st.beta_end * dt * v1
+        _, f, _, _ = forces(v1, False)
+        reaction = masses[:, None] * (v1 - st.v_pred) / gh - f
+        new = State(state.t + dt, q1, v1, (state.positions, state.velocities, dt))
+        return StepResult(new, reaction, res.iterations), res.residual
+
+    def _elastic_forces(self, beam, state: State, st: _Stencil, dt: float):
+        """q_eval, v1, hessian -> ElasticState: the elastic forces the scheme uses."""
+        return lambda q, v1, hessian: beam.evaluate(q, hessian)
+
+    def _tolerance(self, system: System, v_hat: Array, kick: Array, gh: float) -> float:
+        """Residual tolerance in m/s: rtol times the step's own velocity scale, floored at the
+        round-off of the stiff axial force (64 eps EA L / l_min) turned into a velocity."""
+        beam = system.beam
+        scale = max(float(np.max(np.abs(v_hat))), float(np.max(np.abs(kick))))
+        floor_force = 64.0 * EPS * beam.card.EA * beam.length / beam.rest_lengths.min()
+        floor = gh * floor_force / system.masses.min()
+        return self.newton_options.rtol * scale + floor
+
+
+class ImplicitEuler(_Implicit):
+    """Backward Euler: first order, damps high frequencies (and energy) strongly."""
+
+    name = "implicit-euler"
+
+    def stencil(self, state: State, dt: float) -> _Stencil:
+        q0, v0 = state.positions, state.velocities
+        return _Stencil(v0, 1.0, q0, 1.0, np.zeros_like(v0), 1.0, state.t + dt, q0, 1.0)
+
+
+class ImplicitMidpoint(_Implicit):
+    """Implicit midpoint: second order, symplectic, no numerical damping."""
+
+    name = "implicit-midpoint"
+
+    def stencil(self, state: State, dt: float) -> _Stencil:
+        q0, v0 = state.positions, state.velocities
+        return _Stencil(v0, 1.0, q0 + 0.25 * dt * v0, 0.25, 0.5 * v0, 0.5, state.t + 0.5 * dt,
+                        q0 + 0.5 * dt * v0, 0.5)
+
+
+class EnergyMidpoint(ImplicitMidpoint):
+    """Midpoint with element-wise discrete-gradient forces: conserves energy and linear
+    momentum exactly (see :mod:`debspring.discrete_gradient`), second order."""
+
+    name = "energy-midpoint"
+
+    def _elastic_forces(self, beam, state: State, st: _Stencil, dt: float):
+        q0 = state.positions
+        terms0 = beam.elements(q0, False)
+        u0 = (terms0.stretch_energy, terms0.bend_energy)
+
+        def at(q_eval: Array, v1: Array, hessian: bool):
+            q1 = st.q_end_base + st.beta_end * dt * v1
+            return midpoint_forces(beam, q0, q1, u0, hessian)
+
+        return at
+
+
+class BDF2(_Implicit):
+    """Second-order backward differentiation: L-stable, mild damping of high modes."""
+
+    name = "bdf2"
+
+    def stencil(self, state: State, dt: float) -> _Stencil:
+        prev = state.previous
+        if prev is None or not np.isclose(prev[2], dt, rtol=1e-12, atol=0.0):
+            return ImplicitEuler.stencil(self, state, dt)  # type: ignore[arg-type]
+        q0, v0 = state.positions, state.velocities
+        qm, vm, _ = prev
+        q_base = (4.0 * q0 - qm) / 3.0
+        return _Stencil((4.0 * v0 - vm) / 3.0, 2.0 / 3.0, q_base, 2.0 / 3.0, np.zeros_like(v0),
+                        1.0, state.t + dt, q_base, 2.0 / 3.0)
+
+
+class Verlet(Integrator):
+    """Explicit velocity Verlet (kick-drift-kick) with mass-modified kicks.
+
+    Stable only while h < 2 / omega_max; for the stiff axial modes of a card that is
+    about dl sqrt(rho / E). A blow-up is reported as :class:`ConvergenceError`, never NaN.
+    """
+
+    name = "verlet"
+
+    def step(self, system: System, state: State, dt: float,
+             constraints: Constraints) -> tuple[StepResult | None, float]:
+        masses = system.masses
+        w = constraints.weights(masses)
+        z = constraints.constrained_velocity
+        s = constraints.projector
+        q0, v0 = state.positions, state.velocities
+
+        def force(t: float, q: Array, v: Array) -> Array:
+            ext = system.external(t, q, v)
+            return ext.force - system.beam.evaluate(q, False).gradient.reshape(-1, 2)
+
+        f0 = force(state.t, q0, v0)
+        v_half = np.einsum("nab,nb->na", s, v0 + 0.5 * dt * np.einsum("nab,nb->na", w, f0)) + z
+        q1 = q0 + dt * v_half
+        f1 = force(state.t + dt, q1, v_half)
+        v1 = np.einsum("nab,nb->na", s, v_half + 0.5 * dt * np.einsum("nab,nb->na", w, f1)) + z
+        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))) or \
+                np.max(np.abs(q1 - q0)) > system.beam.length:
+            raise ConvergenceError("explicit Verlet diverged (step above its stability limit)",
+                                   time=state.t, dt=dt, residual=float("inf"))
+        reaction = masses[:, None] * (v1 - v0) / dt - 0.5 * (f0 + f1)
+        return StepResult(State(state.t + dt, q1, v1, None), reaction, 0), 0.0
+
+
+_SCHEMES = {cls.name: cls for cls in (ImplicitEuler, ImplicitMidpoint, EnergyMidpoint, BDF2, Verlet)}
+
+
+def make_integrator(name: str, newton_options: NewtonOptions | None = None,
+                    max_halvings: int = 6) -> Integrator:
+    """The integrator called ``name``, one of :data:`INTEGRATORS`."""
+    checks.choice("integrator", name, INTEGRATORS)
+    return _SCHEMES[name](newton_options, max_halvings)
