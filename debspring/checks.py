@@ -46,8 +46,11 @@ def finite(name: str, value: Any) -> float:
 
 def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
     """Return ``value`` as float if ``low < value < high``, else raise ``ValueError``."""
-    x = finite(name, value)
-    if not low < x < high:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if not low < x < high:  # also false for nan
         raise ValueError(f"{name} must lie in the open interval ({low:g}, {high:g}), got {value!r}")
     return x
 
