@@ -4,8 +4,9 @@ A chain of nodes with 2 DOFs each and 3-node bending stencils couples DOF 2i onl
 DOFs 2i-4 ... 2i+5, so every Jacobian of the beam, including the mass-modified one
 (whose 2x2 node blocks mix the two rows of a node), fits LAPACK band storage with
 5 sub- and 5 super-diagonals (Golub & Van Loan 2013, sec. 4.3). Assembly scatters
-element matrices with one ``numpy.bincount`` over precomputed indices, and a step
-solves with ``scipy.linalg.solve_banded`` (LAPACK gbsv): O(N) work, no dense matrix.
+element matrices with one ``numpy.bincount`` over precomputed indices straight into
+the (16, n) array that LAPACK's gbsv factorises in place (rows 0-4 are its fill-in
+workspace, A[i, j] sits at ``ab[10 + i - j, j]``): O(N) work, no dense matrix, no copy.
 """
 
 from __future__ import annotations
@@ -18,11 +19,15 @@ Array = NDArray[np.float64]
 
 #: Sub- and super-diagonals of every chain Jacobian.
 HALF_BANDWIDTH = 5
+#: Row of the main diagonal in gbsv storage (kl + ku); A[i, j] is at ab[DIAGONAL_ROW + i - j, j].
+DIAGONAL_ROW = 2 * HALF_BANDWIDTH
+#: Rows of gbsv storage: fill-in workspace plus the band.
+STORAGE_ROWS = 3 * HALF_BANDWIDTH + 1
 
 
 def _flat_band_index(rows: NDArray[np.int64], cols: NDArray[np.int64], n: int) -> NDArray[np.int64]:
-    """Index into the flattened (2u+1, n) band array of entry (row, col): ab[u + r - c, c]."""
-    return (HALF_BANDWIDTH + rows - cols) * n + cols
+    """Index into the flattened gbsv storage of entry (row, col): ab[10 + r - c, c]."""
+    return (DIAGONAL_ROW + rows - cols) * n + cols
 
 
 class ChainLayout:
@@ -38,7 +43,7 @@ class ChainLayout:
     def __init__(self, n_nodes: int) -> None:
         self.n_nodes = n_nodes
         self.n_dofs = n = 2 * n_nodes
-        self.shape = (2 * HALF_BANDWIDTH + 1, n)
+        self.shape = (STORAGE_ROWS, n)
         self.stretch_nodes = np.stack([np.arange(n_nodes - 1), np.arange(1, n_nodes)], axis=1)
         self.bend_nodes = np.stack(
             [np.arange(n_nodes - 2), np.arange(1, n_nodes - 1), np.arange(2, n_nodes)], axis=1)
@@ -80,7 +85,7 @@ class ChainLayout:
 
         Returns
         -------
-        (11, 2N) array in LAPACK band storage, ``ab[5 + i - j, j] = A[i, j]``.
+        (16, 2N) array in gbsv storage, ``ab[10 + i - j, j] = A[i, j]``.
         """
         idx = [self._stretch_band, self._bend_band]
         vals = [stretch_hess.ravel(), bend_hess.ravel()]
@@ -92,6 +97,27 @@ class ChainLayout:
         if diagonal is not None:
             ab[self._diagonal] += diagonal
         return ab.reshape(self.shape)
+
+    def project_rows(self, ab: Array, nodes: NDArray[np.int64], blocks: Array) -> None:
+        """Replace the two rows of each node in ``nodes`` by ``blocks[k] @ rows`` in place.
+
+        ``blocks`` (K, 2, 2) are the mass-modification projectors S_i of constrained nodes;
+        the mixed rows keep their band because both rows of a node reach the same columns
+        2i-4 ... 2i+5. Work is O(K), nothing for free nodes.
+        """
+        if len(nodes) == 0:
+            return
+        n = self.n_dofs
+        cols = 2 * nodes[:, None] - 4 + np.arange(10)
+        valid = (cols >= 0) & (cols < n)
+        r0 = np.where(valid, DIAGONAL_ROW + 2 * nodes[:, None] - cols, 0)
+        cols = np.where(valid, cols, 0)
+        rows0 = np.where(valid, ab[r0, cols], 0.0)
+        rows1 = np.where(valid, ab[r0 + 1, cols], 0.0)
+        new0 = blocks[:, 0, 0, None] * rows0 + blocks[:, 0, 1, None] * rows1
+        new1 = blocks[:, 1, 0, None] * rows0 + blocks[:, 1, 1, None] * rows1
+        ab[r0[valid], cols[valid]] = new0[valid]
+        ab[r0[valid] + 1, cols[valid]] = new1[valid]
 
     def row_weight(self, stretch_hess: Array, bend_hess: Array, weights: Array) -> tuple[Array, Array]:
         """Left-multiply each node's rows by its 2x2 ``weights`` block (N, 2, 2).
@@ -110,25 +136,31 @@ def _weight(hess: Array, w: Array) -> Array:
 
 
 def to_dense(ab: Array) -> Array:
-    """Dense (n, n) matrix of a band-storage array (for tests and the dense benchmark)."""
+    """Dense (n, n) matrix of a gbsv-storage array (for tests and the dense benchmark)."""
     u = HALF_BANDWIDTH
     n = ab.shape[1]
     a = np.zeros((n, n))
     for k in range(-u, u + 1):  # loop over the 11 diagonals, not over nodes
-        d = ab[u - k, max(k, 0): n + min(k, 0)]
+        d = ab[DIAGONAL_ROW - k, max(k, 0): n + min(k, 0)]
         a += np.diag(d, k)
     return a
 
 
+_GBSV = scipy.linalg.get_lapack_funcs("gbsv", dtype=np.float64)
+
+
 def solve(ab: Array, rhs: Array, method: str = "banded") -> Array:
-    """Solve A x = rhs for a band-storage A.
+    """Solve A x = rhs for A in gbsv storage; ``ab`` is overwritten by its LU factors.
 
     ``method="banded"`` is LAPACK gbsv (O(N)); ``"dense"`` expands A and calls
     ``numpy.linalg.solve`` (O(N^3)), the approach of py-dismech, kept for benchmarks.
+    A singular matrix gives non-finite entries, which the Newton solver reports.
     """
     if method == "banded":
-        return scipy.linalg.solve_banded((HALF_BANDWIDTH, HALF_BANDWIDTH), ab, rhs,
-                                         overwrite_ab=True, check_finite=False)
+        _, _, x, info = _GBSV(HALF_BANDWIDTH, HALF_BANDWIDTH, ab, rhs, overwrite_ab=1)
+        if info > 0:
+            return np.full_like(rhs, np.nan)
+        return x
     if method == "dense":
         return np.linalg.solve(to_dense(ab), rhs)
     raise ValueError(f"linear solver method must be 'banded' or 'dense', got {method!r}")

@@ -82,6 +82,8 @@ class DiscreteBeam:
         checks.integer_at_least("n_nodes", n, 3)
         checks.choice("curvature_measure", self.curvature_measure, energies.CURVATURE_MEASURES)
         object.__setattr__(self, "layout", ChainLayout(n))
+        object.__setattr__(self, "_voronoi_interior",
+                           0.5 * (self.rest_lengths[:-1] + self.rest_lengths[1:]))
 
     @classmethod
     def uniform(cls, card: Card, n_nodes: int, length: float | None = None,
@@ -143,11 +145,10 @@ class DiscreteBeam:
         """Per-element energies, gradients and (optionally) Hessians at ``positions`` (N, 2)."""
         q = np.asarray(positions, float).reshape(-1, 2)
         edges = q[1:] - q[:-1]
-        es, gs, hs = energies.stretch(edges, self.rest_lengths, self.card.EA)
-        lv = 0.5 * (self.rest_lengths[:-1] + self.rest_lengths[1:])
-        eb, gb, hb = energies.bend(edges[:-1], edges[1:], lv, self.card.EI,
-                                   self.natural_curvature, self.curvature_measure)
-        return ElementTerms(es, gs, hs if hessian else None, eb, gb, hb if hessian else None)
+        es, gs, hs = energies.stretch(edges, self.rest_lengths, self.card.EA, hessian)
+        eb, gb, hb = energies.bend(edges[:-1], edges[1:], self._voronoi_interior, self.card.EI,
+                                   self.natural_curvature, self.curvature_measure, hessian)
+        return ElementTerms(es, gs, hs, eb, gb, hb)
 
     def evaluate(self, positions: Array, hessian: bool = True) -> ElasticState:
         """Energies, gradient and (optionally) element Hessians at ``positions`` (N, 2), m."""

@@ -83,6 +83,11 @@ class Constraints:
         """(I - S_i) z_i for every node, m/s."""
         return self.velocity - np.einsum("nab,nb->na", self.projector, self.velocity)
 
+    @property
+    def constrained_nodes(self) -> NDArray[np.int64]:
+        """Indices of the nodes whose projector is not the identity."""
+        return np.flatnonzero(np.any(self.projector != np.eye(2), axis=(1, 2)))
+
     def weights(self, masses: Array) -> Array:
         """Modified inverse masses W_i = S_i / m_i, (N, 2, 2) in 1/kg."""
         return self.projector / masses[:, None, None]

@@ -18,10 +18,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
-_I2 = np.eye(2)
 
 
-def stretch(edges: Array, rest_lengths: Array, EA: float) -> tuple[Array, Array, Array]:
+def _kron_patterns(pattern: Array, blocks: list[Array]) -> Array:
+    """Rows kron(pattern, block).ravel() for each 2x2 block: turns per-element scalar
+    coefficients into element matrices with one matrix product."""
+    return np.array([np.kron(pattern, blk).ravel() for blk in blocks])
+
+
+# stretching: he = kron([[1, -1], [-1, 1]], [[hxx, hxy], [hxy, hyy]])
+_STRETCH_BASIS = _kron_patterns(np.array([[1.0, -1.0], [-1.0, 1.0]]),
+                                [np.array([[1.0, 0.0], [0.0, 0.0]]),
+                                 np.array([[0.0, 1.0], [1.0, 0.0]]),
+                                 np.array([[0.0, 0.0], [0.0, 1.0]])])
+_STRETCH_GRAD = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])
+
+
+def stretch(edges: Array, rest_lengths: Array, EA: float,
+            hessian: bool = True) -> tuple[Array, Array, Array | None]:
     """Stretching energy 1/2 EA (|e|/l0 - 1)^2 l0 of each edge.
 
     Parameters
@@ -32,26 +46,28 @@ def stretch(edges: Array, rest_lengths: Array, EA: float) -> tuple[Array, Array,
         Undeformed edge lengths l0, m.
     EA : float
         Axial stiffness, N.
+    hessian : bool
+        Also return the Hessians.
 
     Returns
     -------
-    energy : (E,) J; gradient : (E, 4) N; hessian : (E, 4, 4) N/m
+    energy : (E,) J; gradient : (E, 4) N; hessian : (E, 4, 4) N/m or None
     """
     length = np.sqrt(np.einsum("ea,ea->e", edges, edges))
     strain = length / rest_lengths - 1.0
     energy = 0.5 * EA * rest_lengths * strain**2
     t = edges / length[:, None]
-    g = (EA * strain)[:, None] * t  # dU/de: the axial force along the edge
-    tt = t[:, :, None] * t[:, None, :]
-    # d2U/de2 = EA/l0 t t^T + (tension / |e|)(I - t t^T)  (geometric stiffness)
-    he = (EA / rest_lengths)[:, None, None] * tt + (EA * strain / length)[:, None, None] * (_I2 - tt)
-    grad = np.concatenate([-g, g], axis=1)
-    hess = np.empty((len(edges), 4, 4))
-    hess[:, :2, :2] = he
-    hess[:, 2:, 2:] = he
-    hess[:, :2, 2:] = -he
-    hess[:, 2:, :2] = -he
-    return energy, grad, hess
+    grad = ((EA * strain)[:, None] * t) @ _STRETCH_GRAD  # dU/de = tension * t, at both nodes
+    if not hessian:
+        return energy, grad, None
+    # d2U/de2 = EA/l0 t t^T + (tension / |e|)(I - t t^T): material plus geometric stiffness
+    c_geo = EA * strain / length
+    c_tt = EA / rest_lengths - c_geo
+    coeff = np.empty((len(edges), 3))
+    coeff[:, 0] = c_tt * t[:, 0] ** 2 + c_geo
+    coeff[:, 1] = c_tt * t[:, 0] * t[:, 1]
+    coeff[:, 2] = c_tt * t[:, 1] ** 2 + c_geo
+    return energy, grad, (coeff @ _STRETCH_BASIS).reshape(-1, 4, 4)
 
 
 def turning_angle(e1: Array, e2: Array) -> Array:
@@ -59,22 +75,6 @@ def turning_angle(e1: Array, e2: Array) -> Array:
     cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     dot = np.einsum("ea,ea->e", e1, e2)
     return np.arctan2(cross, dot)
-
-
-def _angle_derivatives(e: Array) -> tuple[Array, Array]:
-    """Gradient (E, 2) and Hessian (E, 2, 2) of the edge direction theta = atan2(e_y, e_x)."""
-    x, y = e[:, 0], e[:, 1]
-    r2 = x * x + y * y
-    grad = np.stack([-y, x], axis=1) / r2[:, None]
-    r4 = r2 * r2
-    hxx = 2.0 * x * y / r4
-    hxy = (y * y - x * x) / r4
-    hess = np.empty((len(e), 2, 2))
-    hess[:, 0, 0] = hxx
-    hess[:, 1, 1] = -hxx
-    hess[:, 0, 1] = hxy
-    hess[:, 1, 0] = hxy
-    return grad, hess
 
 
 #: Discrete curvature measures kappa(phi) of the turning angle phi.
@@ -111,8 +111,18 @@ def curvature(e1: Array, e2: Array, measure: str = DEFAULT_CURVATURE) -> Array:
     return curvature_of_angle(turning_angle(e1, e2), measure)[0]
 
 
+# d2phi/dx2 = kron(P2, H(e2)) - kron(P1, H(e1)), P_k = c_k c_k^T with c1 = (-1, 1, 0) and
+# c2 = (0, -1, 1) (e1 = D1 x, e2 = D2 x); the Hessian of atan2 is [[a, b], [b, -a]].
+_P1 = np.outer([-1.0, 1.0, 0.0], [-1.0, 1.0, 0.0])
+_P2 = np.outer([0.0, -1.0, 1.0], [0.0, -1.0, 1.0])
+_PA = np.array([[1.0, 0.0], [0.0, -1.0]])
+_PB = np.array([[0.0, 1.0], [1.0, 0.0]])
+_BEND_BASIS = np.vstack([_kron_patterns(_P1, [_PA, _PB]), _kron_patterns(_P2, [_PA, _PB])])
+
+
 def bend(e1: Array, e2: Array, voronoi_lengths: Array, EI: float,
-         natural: Array | float = 0.0, measure: str = DEFAULT_CURVATURE) -> tuple[Array, Array, Array]:
+         natural: Array | float = 0.0, measure: str = DEFAULT_CURVATURE,
+         hessian: bool = True) -> tuple[Array, Array, Array | None]:
     """Bending energy 1/2 EI (kappa - kappa0)^2 / l_v at each interior node.
 
     Parameters
@@ -127,39 +137,38 @@ def bend(e1: Array, e2: Array, voronoi_lengths: Array, EI: float,
         Natural integrated curvature kappa0 = kappa(phi0) (-), zero for a flat card.
     measure : {"tangent", "angle", "sine"}
         Discrete curvature measure, see :func:`curvature_of_angle`.
+    hessian : bool
+        Also return the Hessians.
 
     Returns
     -------
-    energy : (E,) J; gradient : (E, 6) N; hessian : (E, 6, 6) N/m
+    energy : (E,) J; gradient : (E, 6) N; hessian : (E, 6, 6) N/m or None
 
     Notes
     -----
     phi = theta(e2) - theta(e1), so its derivatives split into those of two edge angles,
-    each with the closed-form gradient e_perp/|e|^2 and Hessian of atan2; the chain
-    rule through kappa(phi) gives the rest.
+    with gradient e_perp/|e|^2 and the Hessian of atan2, 2xy/r^4 and (y^2 - x^2)/r^4
+    (Jawed, Novelia & O'Reilly 2018, ch. 5, in the plane); the chain rule through
+    kappa(phi) gives the rest.
     """
-    phi = turning_angle(e1, e2)
+    x1, y1, x2, y2 = e1[:, 0], e1[:, 1], e2[:, 0], e2[:, 1]
+    r1, r2 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2
+    phi = np.arctan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2)
     kappa, dk, ddk = curvature_of_angle(phi, measure)
     k = EI / voronoi_lengths
     mismatch = kappa - natural
     energy = 0.5 * k * mismatch**2
     dE = k * mismatch * dk  # dU/dphi
-    ddE = k * (dk * dk + mismatch * ddk)  # d2U/dphi2
-
-    g1, h1 = _angle_derivatives(e1)
-    g2, h2 = _angle_derivatives(e2)
-    # dphi/dx for the nodes (i-1, i, i+1): e1 = x_i - x_{i-1}, e2 = x_{i+1} - x_i
-    dphi = np.concatenate([g1, -g1 - g2, g2], axis=1)
-    # d2phi/dx2 = D2^T H(e2) D2 - D1^T H(e1) D1 with D1 = [-I, I, 0], D2 = [0, -I, I]
-    d2phi = np.zeros((len(e1), 6, 6))
-    d2phi[:, 0:2, 0:2] -= h1
-    d2phi[:, 0:2, 2:4] += h1
-    d2phi[:, 2:4, 0:2] += h1
-    d2phi[:, 2:4, 2:4] -= h1
-    d2phi[:, 2:4, 2:4] += h2
-    d2phi[:, 2:4, 4:6] -= h2
-    d2phi[:, 4:6, 2:4] -= h2
-    d2phi[:, 4:6, 4:6] += h2
+    # dphi/dx for the nodes (i-1, i, i+1): (grad theta1, -grad theta1 - grad theta2, grad theta2)
+    g1x, g1y, g2x, g2y = -y1 / r1, x1 / r1, -y2 / r2, x2 / r2
+    dphi = np.stack([g1x, g1y, -g1x - g2x, -g1y - g2y, g2x, g2y], axis=1)
     grad = dE[:, None] * dphi
-    hess = ddE[:, None, None] * dphi[:, :, None] * dphi[:, None, :] + dE[:, None, None] * d2phi
+    if not hessian:
+        return energy, grad, None
+    ddE = k * (dk * dk + mismatch * ddk)  # d2U/dphi2
+    q1, q2 = dE / (r1 * r1), dE / (r2 * r2)
+    coeff = np.stack([-2.0 * x1 * y1 * q1, (x1 * x1 - y1 * y1) * q1,
+                      2.0 * x2 * y2 * q2, (y2 * y2 - x2 * x2) * q2], axis=1)
+    hess = (coeff @ _BEND_BASIS).reshape(-1, 6, 6)
+    hess += (ddE[:, None] * dphi)[:, :, None] * dphi[:, None, :]
     return energy, grad, hess

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import checks, newton
+from .banded import DIAGONAL_ROW
 from .constraints import Constraints
 from .discrete_gradient import midpoint_forces
 from .errors import ConvergenceError
@@ -139,47 +140,59 @@ class _Implicit(Integrator):
         st = self.stencil(state, dt)
         beam, layout = system.beam, system.beam.layout
         masses = system.masses
-        w = constraints.weights(masses)
         s = constraints.projector
-        v_hat = np.einsum("nab,nb->na", s, st.v_pred) + constraints.constrained_velocity
+        held = constraints.constrained_nodes
+        s_held = s[held]
+        v_hat = st.v_pred.copy()
+        v_hat[held] = np.einsum("nab,nb->na", s_held, st.v_pred[held])
+        v_hat += constraints.constrained_velocity
         gh = st.gamma * dt
-
+        m_col = masses[:, None]
+        inv_m = np.repeat(1.0 / masses, 2)
         elastic_at = self._elastic_forces(beam, state, st, dt)
+        last = {}
 
-        def forces(v1: Array, hessian: bool):
+        # The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1, multiplied through
+        # by M: the same roots and Newton steps, but the mass modification now touches only
+        # the rows of constrained nodes, and the Jacobian M + gh S (beta h K - dF) is
+        # assembled without weighting every element.
+        def forces(x: Array, hessian: bool):
+            v1 = x.reshape(-1, 2)
             q = st.q_base + st.beta * dt * v1
-            v = st.v_base + st.theta * v1
             elastic = elastic_at(q, v1, hessian)
-            ext = system.external(st.t_eval, q, v)
+            ext = system.external(st.t_eval, q, st.v_base + st.theta * v1)
             f = ext.force - elastic.gradient.reshape(-1, 2)
-            r = v1 - v_hat - gh * np.einsum("nab,nb->na", w, f)
-            return r, f, elastic, ext
-
-        def residual(x: Array) -> Array:
-            return forces(x.reshape(-1, 2), False)[0].ravel()
+            sf = f.copy()
+            sf[held] = np.einsum("nab,nb->na", s_held, f[held])
+            r = m_col * (v1 - v_hat) - gh * sf
+            last["x"], last["f"] = x, f
+            return r.ravel(), elastic, ext
 
         def system_fn(x: Array):
-            r, _, elastic, ext = forces(x.reshape(-1, 2), True)
-            hs, hb = layout.row_weight(elastic.stretch_hess, elastic.bend_hess, w)
+            r, elastic, ext = forces(x, True)
             c = gh * st.beta * dt
             blocks = None
             if ext.d_position is not None or ext.d_velocity is not None:
                 dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
                 dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
-                blocks = -gh * np.einsum("nab,nbc->nac", w, dfx + dfv)
-            return r.ravel(), layout.hessian(c * hs, c * hb, blocks, diagonal=1.0)
+                blocks = -gh * (dfx + dfv)
+            ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
+            layout.project_rows(ab, held, s_held)
+            ab[DIAGONAL_ROW] += np.repeat(masses, 2)
+            return r, ab
 
-        f0 = forces(state.velocities, False)[1]
-        tol = self._tolerance(system, v_hat, gh * np.einsum("nab,nb->na", w, f0), gh)
-        x0 = v_hat.ravel()
-        res = newton.solve(system_fn, residual, x0, tol, self.newton_options,
-                           step_tol=1e3 * EPS * (np.max(np.abs(v_hat)) + tol))
+        v_scale = float(np.max(np.abs(v_hat)))
+        floor = self._round_off_floor(system, gh)
+        res = newton.solve(system_fn, lambda x: forces(x, False)[0], v_hat.ravel(),
+                           lambda kick: self.newton_options.rtol * max(v_scale, kick) + floor,
+                           self.newton_options, step_tol=1e3 * EPS * (v_scale + floor),
+                           scale=inv_m)
         if not res.converged:
             return None, res.residual
         v1 = res.x.reshape(-1, 2)
         q1 = st.q_end_base + st.beta_end * dt * v1
-        _, f, _, _ = forces(v1, False)
-        reaction = masses[:, None] * (v1 - st.v_pred) / gh - f
+        f = last["f"] if last.get("x") is res.x else forces(res.x, False) and last["f"]
+        reaction = m_col * (v1 - st.v_pred) / gh - f
         new = State(state.t + dt, q1, v1, (state.positions, state.velocities, dt))
         return StepResult(new, reaction, res.iterations), res.residual
 
@@ -187,14 +200,13 @@ class _Implicit(Integrator):
         """q_eval, v1, hessian -> ElasticState: the elastic forces the scheme uses."""
         return lambda q, v1, hessian: beam.evaluate(q, hessian)
 
-    def _tolerance(self, system: System, v_hat: Array, kick: Array, gh: float) -> float:
-        """Residual tolerance in m/s: rtol times the step's own velocity scale, floored at the
-        round-off of the stiff axial force (64 eps EA L / l_min) turned into a velocity."""
+    @staticmethod
+    def _round_off_floor(system: System, gh: float) -> float:
+        """The velocity residual that round-off alone leaves, m/s: 64 eps EA L / l_min, the
+        error of the stiff axial force, over the lightest node's mass, times gh."""
         beam = system.beam
-        scale = max(float(np.max(np.abs(v_hat))), float(np.max(np.abs(kick))))
         floor_force = 64.0 * EPS * beam.card.EA * beam.length / beam.rest_lengths.min()
-        floor = gh * floor_force / system.masses.min()
-        return self.newton_options.rtol * scale + floor
+        return gh * floor_force / system.masses.min()
 
 
 class ImplicitEuler(_Implicit):

@@ -7,7 +7,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from . import checks
-from .banded import HALF_BANDWIDTH
+from .banded import DIAGONAL_ROW
 from .beam import DiscreteBeam
 from .card import Card
 from .statics import clamped_beam
@@ -90,6 +90,6 @@ def _transverse_stiffness(beam: DiscreteBeam) -> Array:
     n = beam.n_nodes
     band = np.zeros((3, n))
     for j in range(3):  # node offsets 0, 1, 2: DOF offsets 0, 2, 4 between y DOFs
-        # K[2(i+j)+1, 2i+1] sits at ab[5 + 2j, 2i + 1]
-        band[j, : n - j] = ab[HALF_BANDWIDTH + 2 * j, 1: 2 * (n - j): 2]
+        # K[2(i+j)+1, 2i+1] sits at ab[DIAGONAL_ROW + 2j, 2i + 1]
+        band[j, : n - j] = ab[DIAGONAL_ROW + 2 * j, 1: 2 * (n - j): 2]
     return band

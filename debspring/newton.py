@@ -54,26 +54,39 @@ class NewtonResult:
 
 
 def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Array], Array],
-          x0: Array, tol: float, options: NewtonOptions, step_tol: float = 0.0) -> NewtonResult:
-    """Find x with |r(x)|_inf <= tol.
+          x0: Array, tol: float | Callable[[float], float], options: NewtonOptions,
+          step_tol: float = 0.0, scale: Array | float = 1.0) -> NewtonResult:
+    """Find x with |scale * r(x)|_inf <= tol.
 
     Parameters
     ----------
     system : callable
-        x -> (r, J) with J in band storage (see :mod:`debspring.banded`).
+        x -> (r, J) with J in gbsv storage (see :mod:`debspring.banded`); J may be
+        factorised in place.
     residual : callable
-        x -> r, cheaper (no Jacobian); used by the line search.
+        x -> r, cheaper (no Jacobian); used only when the line search backtracks.
     x0 : array
         Initial guess.
-    tol : float
-        Absolute residual tolerance (units of r).
+    tol : float or callable
+        Absolute tolerance on the scaled residual, or a function of the initial scaled
+        residual norm that returns it (a tolerance relative to the step's own size).
     step_tol : float
         Also converged when the Newton update's infinity norm falls below this and the
         residual is within 100 tol: the round-off floor of a stiff residual.
+    scale : array or float
+        Weights that put r in the units the tolerance is stated in.
+
+    Notes
+    -----
+    Each iteration evaluates the residual and Jacobian at the full Newton step first;
+    only if that fails the Armijo test on 1/2 |scale r|^2 does it backtrack, so an
+    iteration that needs no line search costs one evaluation.
     """
     x = np.array(x0, float)
     r, jac = system(x)
-    norm = _norm(r)
+    norm = _norm(r * scale)
+    if callable(tol):
+        tol = tol(norm)
     for it in range(1, options.max_iterations + 1):
         if not np.isfinite(norm):
             return NewtonResult(x, it - 1, norm, False)
@@ -82,11 +95,16 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
         dx = banded.solve(jac, -r, options.linear_solver)
         if not np.all(np.isfinite(dx)):
             return NewtonResult(x, it, float("nan"), False)
-        x, r, norm = _line_search(residual, x, dx, r, norm, options.line_search)
+        trial = x + dx
+        r_trial, jac_trial = system(trial)
+        merit, merit_trial = _merit(r, scale), _merit(r_trial, scale)
+        if options.line_search and not merit_trial <= (1.0 - 1e-4) * merit:
+            trial = _backtrack(residual, x, dx, merit, scale)
+            r_trial, jac_trial = system(trial)
+        x, r, jac = trial, r_trial, jac_trial
+        norm = _norm(r * scale)
         if _norm(dx) <= step_tol and norm <= 100.0 * tol:
             return NewtonResult(x, it, norm, True)
-        r, jac = system(x)
-        norm = _norm(r)
     return NewtonResult(x, options.max_iterations, norm, norm <= tol)
 
 
@@ -94,23 +112,24 @@ def _norm(r: Array) -> float:
     return float(np.max(np.abs(r))) if r.size else 0.0
 
 
-def _line_search(residual: Callable[[Array], Array], x: Array, dx: Array, r: Array, norm: float,
-                 enabled: bool) -> tuple[Array, Array, float]:
-    """Backtrack on the Armijo condition for 1/2 |r|^2; keep the best trial if none passes."""
-    merit = float(r @ r)
-    best = None
-    alpha = 1.0
-    for _ in range(12 if enabled else 1):
+def _merit(r: Array, scale: Array | float) -> float:
+    rs = r * scale
+    m = float(rs @ rs)
+    return m if np.isfinite(m) else np.inf
+
+
+def _backtrack(residual: Callable[[Array], Array], x: Array, dx: Array, merit: float,
+               scale: Array | float) -> Array:
+    """Halve the step from 1/2 until the Armijo condition holds (Nocedal & Wright 2006,
+    sec. 3.1); keep the best trial if none does."""
+    best, best_merit = x + dx, np.inf
+    alpha = 0.5
+    for _ in range(11):
         trial = x + alpha * dx
-        rt = residual(trial)
-        mt = float(rt @ rt)
-        if np.isfinite(mt) and mt <= (1.0 - 1e-4 * alpha) * merit:
-            return trial, rt, _norm(rt)
-        if np.isfinite(mt) and (best is None or mt < best[2]):
-            best = (trial, rt, mt)
+        m = _merit(residual(trial), scale)
+        if m <= (1.0 - 1e-4 * alpha) * merit:
+            return trial
+        if m < best_merit:
+            best, best_merit = trial, m
         alpha *= 0.5
-    if not enabled or best is None:
-        trial = x + dx
-        rt = residual(trial)
-        return trial, rt, _norm(rt)
-    return best[0], best[1], _norm(best[1])
+    return best

@@ -16,7 +16,7 @@ import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
 from . import checks, energies
-from .banded import HALF_BANDWIDTH
+from .banded import DIAGONAL_ROW, HALF_BANDWIDTH
 from .beam import DiscreteBeam
 from .card import Card
 from .constraints import Constraints
@@ -105,10 +105,9 @@ def _descent_direction(beam: DiscreteBeam, el, s: Array, p_diag: Array, g: Array
     hs, hb = layout.row_weight(el.stretch_hess, el.bend_hess, s)
     hs, hb = layout.row_weight(hs.transpose(0, 2, 1), hb.transpose(0, 2, 1), s)
     ab = layout.hessian(hs, hb)
-    d = ab[HALF_BANDWIDTH]
-    k_ref = float(np.max(np.abs(d)))
-    ab[HALF_BANDWIDTH] += p_diag * k_ref  # held DOFs: a decoupled stiff identity
-    upper = ab[: HALF_BANDWIDTH + 1]
+    k_ref = float(np.max(np.abs(ab[DIAGONAL_ROW])))
+    ab[DIAGONAL_ROW] += p_diag * k_ref  # held DOFs: a decoupled stiff identity
+    upper = ab[DIAGONAL_ROW - HALF_BANDWIDTH: DIAGONAL_ROW + 1]  # solveh_banded's upper form
     mu = 0.0
     for _ in range(60):
         try:
