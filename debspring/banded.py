@@ -54,6 +54,10 @@ class ChainLayout:
         node_dofs = self._dofs(np.arange(n_nodes)[:, None])
         self._node_band = self._element_index(node_dofs)
         self._diagonal = _flat_band_index(np.arange(n), np.arange(n), n)
+        self._element_band = np.concatenate([self._stretch_band, self._bend_band])
+        self._all_band = np.concatenate([self._element_band, self._node_band])
+        self._grad_index = np.concatenate([self.stretch_dofs.ravel(), self.bend_dofs.ravel()])
+        self._size = self.shape[0] * self.shape[1]
 
     @staticmethod
     def _dofs(nodes: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -66,9 +70,8 @@ class ChainLayout:
 
     def gradient(self, stretch_grad: Array, bend_grad: Array) -> Array:
         """Assemble element gradients (E, 4) and (E, 6) into a (2N,) vector."""
-        idx = np.concatenate([self.stretch_dofs.ravel(), self.bend_dofs.ravel()])
         vals = np.concatenate([stretch_grad.ravel(), bend_grad.ravel()])
-        return np.bincount(idx, vals, minlength=self.n_dofs)
+        return np.bincount(self._grad_index, vals, minlength=self.n_dofs)
 
     def hessian(self, stretch_hess: Array, bend_hess: Array, node_blocks: Array | None = None,
                 diagonal: Array | float | None = None) -> Array:
@@ -87,13 +90,12 @@ class ChainLayout:
         -------
         (16, 2N) array in gbsv storage, ``ab[10 + i - j, j] = A[i, j]``.
         """
-        idx = [self._stretch_band, self._bend_band]
         vals = [stretch_hess.ravel(), bend_hess.ravel()]
+        idx = self._element_band
         if node_blocks is not None:
-            idx.append(self._node_band)
-            vals.append(node_blocks.ravel())
-        ab = np.bincount(np.concatenate(idx), np.concatenate(vals),
-                         minlength=self.shape[0] * self.shape[1])
+            idx = self._all_band
+            vals.append(np.broadcast_to(node_blocks, (self.n_nodes, 2, 2)).ravel())
+        ab = np.bincount(idx, np.concatenate(vals), minlength=self._size)
         if diagonal is not None:
             ab[self._diagonal] += diagonal
         return ab.reshape(self.shape)

@@ -87,8 +87,10 @@ CURVATURE_MEASURES = ("tangent", "angle", "sine")
 DEFAULT_CURVATURE = "angle"
 
 
-def curvature_of_angle(phi: Array, measure: str = DEFAULT_CURVATURE) -> tuple[Array, Array, Array]:
-    """kappa(phi) and its first two derivatives for a curvature ``measure``.
+def curvature_of_angle(phi: Array, measure: str = DEFAULT_CURVATURE
+                       ) -> tuple[Array, Array | float, Array | float]:
+    """kappa(phi) and its first two derivatives for a curvature ``measure`` (the
+    derivatives may be scalars where they are constant).
 
     ``"tangent"``: 2 tan(phi/2), the curvature binormal of discrete elastic rods
     (Bergou et al. 2008, eq. 1); ``"angle"``: phi itself, the Hencky bar chain
@@ -100,7 +102,7 @@ def curvature_of_angle(phi: Array, measure: str = DEFAULT_CURVATURE) -> tuple[Ar
         dk = 1.0 + 0.25 * kappa**2
         return kappa, dk, 0.5 * kappa * dk
     if measure == "angle":
-        return phi, np.ones_like(phi), np.zeros_like(phi)
+        return phi, 1.0, 0.0
     if measure == "sine":
         return 2.0 * np.sin(0.5 * phi), np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
     raise ValueError(f"curvature measure must be one of {CURVATURE_MEASURES}, got {measure!r}")
@@ -160,15 +162,22 @@ def bend(e1: Array, e2: Array, voronoi_lengths: Array, EI: float,
     energy = 0.5 * k * mismatch**2
     dE = k * mismatch * dk  # dU/dphi
     # dphi/dx for the nodes (i-1, i, i+1): (grad theta1, -grad theta1 - grad theta2, grad theta2)
-    g1x, g1y, g2x, g2y = -y1 / r1, x1 / r1, -y2 / r2, x2 / r2
-    dphi = np.stack([g1x, g1y, -g1x - g2x, -g1y - g2y, g2x, g2y], axis=1)
+    dphi = np.empty((len(x1), 6))
+    dphi[:, 0] = -y1 / r1
+    dphi[:, 1] = x1 / r1
+    dphi[:, 4] = -y2 / r2
+    dphi[:, 5] = x2 / r2
+    np.negative(dphi[:, 0:2] + dphi[:, 4:6], out=dphi[:, 2:4])
     grad = dE[:, None] * dphi
     if not hessian:
         return energy, grad, None
     ddE = k * (dk * dk + mismatch * ddk)  # d2U/dphi2
     q1, q2 = dE / (r1 * r1), dE / (r2 * r2)
-    coeff = np.stack([-2.0 * x1 * y1 * q1, (x1 * x1 - y1 * y1) * q1,
-                      2.0 * x2 * y2 * q2, (y2 * y2 - x2 * x2) * q2], axis=1)
+    coeff = np.empty((len(x1), 4))
+    coeff[:, 0] = -2.0 * x1 * y1 * q1
+    coeff[:, 1] = (x1 * x1 - y1 * y1) * q1
+    coeff[:, 2] = 2.0 * x2 * y2 * q2
+    coeff[:, 3] = (y2 * y2 - x2 * x2) * q2
     hess = (coeff @ _BEND_BASIS).reshape(-1, 6, 6)
     hess += (ddE[:, None] * dphi)[:, :, None] * dphi[:, None, :]
     return energy, grad, hess
