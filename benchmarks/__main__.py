@@ -1,0 +1,77 @@
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes] [--out DIR]``
+
+Prints the benchmark table and writes CSV files, charts and the machine description to
+``--out`` (default ``benchmark-results``).
+
+BLAS is pinned to one thread: OPENBLAS_NUM_THREADS, OMP_NUM_THREADS, MKL_NUM_THREADS (and
+NUMBA_NUM_THREADS for PyElastica) are set to 1 here, before numpy is imported, because
+thread pools are sized when the BLAS library loads; unpinned, a dense solve on these
+2-core machines runs up to 50x slower (DESIGN.md sec. 6) and the figures mean nothing.
+"""
+
+import os
+import sys
+
+_PINNED = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+for _var in _PINNED:
+    os.environ[_var] = "1"
+if "numpy" in sys.modules:  # imported before us (e.g. via runpy from a host): start afresh
+    os.execv(sys.executable, [sys.executable, "-m", "benchmarks", *sys.argv[1:]])
+
+import argparse  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes")
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[1])
+    p.add_argument("--quick", action="store_true",
+                   help="fewer sizes, repeats and candidates (a smoke run, ~1 min)")
+    p.add_argument("--only", default=",".join(SECTIONS),
+                   help=f"comma-separated subset of {','.join(SECTIONS)}")
+    p.add_argument("--out", default="benchmark-results", help="folder for CSV, PNG and JSON")
+    args = p.parse_args(argv)
+    args.only = [s.strip() for s in args.only.split(",") if s.strip()]
+    bad = [s for s in args.only if s not in SECTIONS]
+    if bad:
+        p.error(f"unknown section(s) {', '.join(bad)}; choose from {', '.join(SECTIONS)}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse(argv)
+    try:  # belt and braces: also cap pools that ignore the environment
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(1)
+    except ImportError:
+        pass
+    from . import machine, report
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rep = report.Report(out, machine.describe(), quick=args.quick)
+    rep.header()
+    if "scaling" in args.only:
+        from . import scaling
+        nodes = (51, 201, 1001) if args.quick else scaling.NODE_COUNTS
+        integrators = ("energy-midpoint",) if args.quick else ("energy-midpoint", "bdf2")
+        rep.scaling(scaling.run(nodes, integrators, repeats=3 if args.quick else 7,
+                                min_block=0.1 if args.quick else 0.3))
+    if "dense" in args.only:
+        from . import dense_vs_banded
+        rep.dense(dense_vs_banded.run(rounds=1 if args.quick else 3,
+                                      min_block=0.1 if args.quick else 0.25))
+    if "pyelastica" in args.only:
+        from . import pyelastica_cantilever
+        rep.pyelastica(*pyelastica_cantilever.run(quick=args.quick, repeats=3 if args.quick else 5),
+                       pyelastica_cantilever.pyelastica_available())
+    if "scenes" in args.only:
+        from . import scenes
+        rep.scenes(scenes.run(quick=args.quick))
+    rep.finish()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
