@@ -13,10 +13,11 @@ import os
 import sys
 
 _PINNED = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-for _var in _PINNED:
-    os.environ[_var] = "1"
-if "numpy" in sys.modules:  # imported before us (e.g. via runpy from a host): start afresh
-    os.execv(sys.executable, [sys.executable, "-m", "benchmarks", *sys.argv[1:]])
+if __name__ == "__main__":  # run as a program, not imported (by the tests)
+    for _var in _PINNED:
+        os.environ[_var] = "1"
+    if "numpy" in sys.modules:  # loaded before us with its pools sized: start afresh
+        os.execv(sys.executable, [sys.executable, "-m", "benchmarks", *sys.argv[1:]])
 
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402

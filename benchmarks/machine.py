@@ -49,6 +49,8 @@ def blas_info() -> list[dict[str, str]]:
         import threadpoolctl
     except ImportError:
         return []
+    import numpy  # noqa: F401  (load the pools first: threadpoolctl lists loaded ones only)
+    import scipy.linalg  # noqa: F401
     return [{k: str(v) for k, v in pool.items()
              if k in ("user_api", "internal_api", "version", "num_threads", "filepath")}
             for pool in threadpoolctl.threadpool_info()]

@@ -152,6 +152,12 @@ class ModalCantilever:
         shapes = np.array([mode_shape(b, xi) for b in self.beta_l])  # (modes, x)
         return (np.cos(np.outer(t, self.omega)) * a) @ shapes
 
+    def tip_velocity(self, t: ArrayLike) -> Array:
+        """Tip velocity dw(L, t)/dt, m/s, at times ``t`` (s)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        amp = self.coefficients() * np.array([mode_shape(b, 1.0) for b in self.beta_l])
+        return -(np.sin(np.outer(t, self.omega)) * (amp * self.omega)).sum(axis=1)
+
     def tip(self, t: ArrayLike) -> Array:
         """Tip deflection w(L, t), m, at times ``t`` (s)."""
         return self.displacement([self.length], t)[:, 0]

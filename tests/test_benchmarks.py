@@ -1,0 +1,218 @@
+"""Smoke tests of the benchmark code paths (issue 6), checked against independent references.
+
+No timing is asserted: the machines are shared and noisy. What is asserted is that the
+benchmarks measure the right thing: the reference is right, the chosen resolutions meet
+their tolerance, instrumentation and solver switches do not change the physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks import dense_vs_banded, modal_reference, pyelastica_cantilever, scaling, scenes
+from benchmarks.modal_reference import TABULATED_BETA_L, ModalCantilever, mode_shape
+from benchmarks.problem import released_cantilever
+from debspring import Card, NewtonOptions, frequencies, make_integrator
+
+
+@pytest.fixture(scope="module")
+def card() -> Card:
+    return Card.poker()
+
+
+@pytest.fixture(scope="module")
+def ref() -> ModalCantilever:
+    return pyelastica_cantilever.reference()
+
+
+# ------------------------------------------------------------------ the modal reference
+
+def test_roots_match_tabulated_values():
+    roots = modal_reference.clamped_free_roots(5)
+    assert np.allclose(roots, TABULATED_BETA_L, rtol=0, atol=1e-7)
+    # and the asymptote (2n - 1) pi / 2 for a high mode (Blevins 1979, table 8-1)
+    assert modal_reference.clamped_free_roots(30)[-1] == pytest.approx(59 * np.pi / 2, abs=1e-12)
+
+
+def test_mode_shapes_are_clamped_free_and_orthonormal():
+    xi = np.linspace(0.0, 1.0, 20001)
+    shapes = np.array([mode_shape(b, xi) for b in modal_reference.clamped_free_roots(8)])
+    h = xi[1] - xi[0]
+    gram = (shapes @ shapes.T - 0.5 * (np.outer(shapes[:, 0], shapes[:, 0])
+                                       + np.outer(shapes[:, -1], shapes[:, -1]))) * h
+    assert np.allclose(gram, np.eye(8), atol=1e-6)
+    assert np.allclose(shapes[:, 0], 0.0, atol=1e-12)                     # w(0) = 0
+    assert np.allclose(np.abs(shapes[:, -1]), 2.0, atol=1e-9)             # |phi(L)| = 2
+    # w'(0) = 0: near the clamp phi = (beta xi)^2 + O(xi^3), no linear term
+    beta = modal_reference.clamped_free_roots(8)
+    assert np.allclose(shapes[:, 1], (beta * h) ** 2, rtol=1e-2)
+    # free end: w''(L) = 0 (moment) by a one-sided second difference
+    d2 = (shapes[:, -1] - 2 * shapes[:, -2] + shapes[:, -3]) / h**2
+    assert np.all(np.abs(d2) < 1e-2 * beta**2)
+
+
+def test_first_frequency_is_the_closed_form(card, ref):
+    closed = 1.87510407**2 / (2 * np.pi) * np.sqrt(card.EI / (card.linear_density * card.length**4))
+    assert ref.frequencies[0] == pytest.approx(closed, rel=1e-8)
+    # debspring's own clamped-free modes converge to it (O(dl^2))
+    assert frequencies(card, 201, "clamped-free", 1)[0] == pytest.approx(closed, rel=1e-4)
+
+
+def test_reference_tip_path_oscillates_at_the_closed_form_frequency(card, ref):
+    """The tip path's dominant spectral peak over 4 s (48 periods) sits at f1."""
+    t = np.linspace(0.0, 4.0, 2**15, endpoint=False)
+    tip = ref.tip(t)
+    f_trial = np.linspace(0.97, 1.03, 601) * ref.frequencies[0]
+    power = np.abs(np.exp(-2j * np.pi * np.outer(f_trial, t)) @ tip)
+    peak = f_trial[np.argmax(power)]
+    closed = 1.87510407**2 / (2 * np.pi) * np.sqrt(card.EI / (card.linear_density * card.length**4))
+    assert peak == pytest.approx(closed, rel=2e-4)
+
+
+def test_coefficients_two_ways_and_initial_shape(ref):
+    a_analytic = ref.coefficients("analytic")
+    a_quad = ref.coefficients("projection")
+    assert np.allclose(a_quad, a_analytic, rtol=0, atol=1e-10 * abs(a_analytic[0]))
+    x = np.linspace(0.0, ref.length, 9)
+    assert np.allclose(ref.displacement(x, 0.0)[0], ref.static_shape(x),
+                       atol=1e-5 * ref.tip_deflection)
+    assert ref.tip(0.0)[0] == pytest.approx(ref.tip_deflection, rel=1e-5)
+    assert ref.tip_velocity(0.0)[0] == pytest.approx(0.0, abs=1e-12)
+    # the velocity is the derivative of the path
+    t, h = 0.0123, 1e-7
+    fd = (ref.tip(t + h) - ref.tip(t - h)) / (2 * h)
+    assert ref.tip_velocity(t)[0] == pytest.approx(fd[0], rel=1e-5)
+
+
+def test_reference_is_converged_in_modes(card, ref):
+    fewer = ModalCantilever(ref.length, ref.EI, ref.linear_density, ref.tip_deflection, 30)
+    t = np.linspace(0.0, 0.1, 1001)
+    assert np.max(np.abs(fewer.tip(t) - ref.tip(t))) < 1e-5 * ref.tip_deflection
+
+
+# ------------------------------------------------------------------ the error metric
+
+def test_error_metric_is_zero_for_the_reference_itself(ref):
+    t = np.arange(0.0, 0.1 + 1e-12, 2e-4)   # coarse, like an implicit code's steps
+    err = pyelastica_cantilever.tip_error(t, ref.tip(t), ref.tip_velocity(t), ref)
+    assert err < 2e-3
+    # and sees a 1% error of the path
+    err = pyelastica_cantilever.tip_error(t, 1.01 * ref.tip(t), 1.01 * ref.tip_velocity(t), ref)
+    assert err == pytest.approx(0.01, rel=0.01)
+
+
+# ------------------------------------------------------------------ debspring side
+
+def test_released_cantilever_starts_at_the_reference_deflection(card, ref):
+    problem = released_cantilever(41)
+    tip = problem.state.positions[-1, 1]
+    assert problem.tip_load == pytest.approx(ref.tip_load, rel=1e-12)
+    assert tip == pytest.approx(ref.tip_deflection, rel=2e-3)       # O(dl^2) + O(w^2)
+    assert np.all(problem.state.velocities == 0.0)
+
+
+def test_debspring_meets_one_percent_at_the_benchmark_resolution(ref):
+    """The setting that wins the 1% comparison (pyelastica_cantilever.DEBSPRING_QUICK)."""
+    name, n, dt = pyelastica_cantilever.DEBSPRING_QUICK[1]
+    run = pyelastica_cantilever.run_debspring(name, n, dt, ref)
+    assert run.error <= 0.01
+    assert run.steps == round(pyelastica_cantilever.DURATION / dt)
+    # and it is a real result: a tenfold coarser step is far off
+    coarse = pyelastica_cantilever.run_debspring(name, n, 10 * dt, ref)
+    assert coarse.error > 0.02
+
+
+def test_fastest_within_picks_the_cheapest_passing_run():
+    from benchmarks.timing import Timing
+    mk = lambda err, wall: pyelastica_cantilever.Run("x", "s", 1, 1.0, Timing.of([wall]), err,
+                                                    np.zeros(1), np.zeros(1))
+    runs = [mk(0.005, 3.0), mk(0.009, 1.0), mk(0.02, 0.1), mk(np.inf, 0.01)]
+    assert pyelastica_cantilever.fastest_within(runs, 0.01).wall.median == 1.0
+    assert pyelastica_cantilever.fastest_within(runs, 0.001) is None
+
+
+# ------------------------------------------------------------------ PyElastica side
+
+def test_pyelastica_initial_shape_is_inextensible_and_clamped(card, ref):
+    n = 20
+    dl, pos, d = pyelastica_cantilever.pyelastica_initial_shape(card, n, ref.tip_load)
+    lengths = np.linalg.norm(np.diff(pos, axis=1), axis=0)
+    assert np.allclose(lengths, dl, rtol=1e-6)
+    assert pos[0, 0] == pytest.approx(-0.5 * dl) and np.all(pos[1, :2] == 0.0)
+    # tip: w0(L) - w0(dl/2), the clamp section mid-element 0
+    assert pos[1, -1] == pytest.approx(ref.tip_deflection - ref.static_shape(0.5 * dl), rel=1e-3)
+    for k in range(n):
+        frame = d[:, :, k]
+        assert np.allclose(frame @ frame.T, np.eye(3), atol=1e-12)
+        assert np.allclose(np.cross(frame[0], frame[1]), frame[2], atol=1e-12)  # right-handed
+    assert np.allclose(d[1], [[0.0] * n, [0.0] * n, [1.0] * n])  # d2 = +z: in-plane bending
+
+
+@pytest.mark.skipif(not pyelastica_cantilever.pyelastica_available(),
+                    reason="PyElastica not installed (pip install '.[bench]')")
+def test_pyelastica_follows_the_reference_over_a_short_window(ref):
+    run = pyelastica_cantilever.run_pyelastica(20, 1e-6, ref, duration=5e-3)
+    assert run.stable
+    assert run.error < 0.01
+    assert run.times[0] == 0.0 and np.all(np.diff(run.times) > 0)
+
+
+# ------------------------------------------------------------------ scaling and dense
+
+def test_instrumented_step_equals_plain_step():
+    problem = released_cantilever(21)
+    integ = make_integrator("energy-midpoint")
+    plain = integ.advance(problem.system, problem.state, 1e-4, problem.constraints)
+    with scaling.instrumented() as clock:
+        assert clock is not None, "debspring.newton.solve / banded.solve are gone: update scaling.py"
+        timed = integ.advance(problem.system, problem.state, 1e-4, problem.constraints)
+        assert clock.n_solve == timed.newton_iterations
+        assert clock.n_assembly >= clock.n_solve
+    assert np.array_equal(plain.state.positions, timed.state.positions)
+    from debspring import banded, newton
+    assert newton.solve.__name__ == "solve" and banded.solve.__name__ == "solve"  # restored
+
+
+def test_dense_and_banded_solves_give_the_same_step():
+    problem = released_cantilever(31)
+    out = {}
+    for solver in ("banded", "dense"):
+        integ = make_integrator("implicit-euler", NewtonOptions(linear_solver=solver))
+        out[solver] = integ.advance(problem.system, problem.state, 1e-4, problem.constraints)
+    assert np.allclose(out["dense"].state.positions, out["banded"].state.positions,
+                       rtol=0, atol=1e-12)
+    assert out["dense"].newton_iterations == out["banded"].newton_iterations
+
+
+def test_measure_reports_consistent_figures():
+    row = scaling.measure(11, "bdf2", repeats=2, min_block=0.01)
+    assert row.iterations_per_step >= 1
+    assert row.per_step.median == pytest.approx(row.per_iteration.median * row.iterations_per_step,
+                                                rel=0.5)
+    assert np.isfinite(row.kernel) and row.kernel > 0
+    rows = dense_vs_banded.run((11,), rounds=1, repeats=1, min_block=0.01)
+    assert rows[0].ratio_step > 0
+
+
+def test_exponent_fit_and_superlinear_factor():
+    n = [201, 1001, 5001]
+    assert scaling.fit_exponent(n, [2e-6 * x**1.25 for x in n]) == pytest.approx(1.25)
+    rows = [scaling.ScalingRow("x", k, *(2 * [__import__("benchmarks.timing").timing.Timing.of([t])]),
+                               1.0, 0.0, 0.0, 1) for k, t in zip(n, [1.0, 5.0, 30.0])]
+    assert scaling.superlinear_factor(rows) == pytest.approx(30.0 / (5001 / 201))
+
+
+# ------------------------------------------------------------------ scenes and CLI
+
+def test_scenes_say_when_the_scene_is_missing(monkeypatch):
+    monkeypatch.setattr(scenes, "find_runner", lambda: None)
+    row = scenes.measure(4, 1)
+    assert row.wall is None and row.note == scenes.NOT_AVAILABLE
+
+
+def test_cli_rejects_unknown_sections():
+    from benchmarks.__main__ import _parse
+    assert _parse(["--only", "dense,scaling"]).only == ["dense", "scaling"]
+    with pytest.raises(SystemExit):
+        _parse(["--only", "nope"])
