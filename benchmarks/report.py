@@ -170,16 +170,30 @@ class Report:
                  "Hermite-interpolated on a 10 us grid; wall = time-stepping loop only")
         if not available:
             self.say("  PyElastica is not installed (pip install '.[bench]'): debspring side only")
-        self.say(f"  screened candidates ({len(screened)} runs, one each):")
-        self.say(f"    {'code':10s} {'setting':26s} {'res':>4s} {'dt (s)':>9s} {'error':>8s} {'wall':>9s}")
-        for r in sorted(screened, key=lambda r: (r.code, r.setting, r.resolution, -r.dt)):
-            err = f"{100 * r.error:7.3f}%" if r.stable else "diverged"
-            self.say(f"    {r.code:10s} {r.setting:26s} {r.resolution:4d} {r.dt:9.3g} {err:>8s} "
-                     f"{fmt_time(r.wall.median):>9s}")
+        self.say(f"  screened candidates ({len(screened)} runs, one each): error (wall)")
+        for code, setting in dict.fromkeys((r.code, r.setting) for r in screened):
+            sub = [r for r in screened if (r.code, r.setting) == (code, setting)]
+            dts = sorted({r.dt for r in sub}, reverse=True)
+            unit = "nodes" if code == "debspring" else "elem."
+            prefix = f"    {code} {setting}, {unit} \\ dt:"
+            self.say(prefix + "".join(f"{dt:>17.3g}" for dt in dts))
+            for res in sorted({r.resolution for r in sub}):
+                cells = []
+                for dt in dts:
+                    hit = [r for r in sub if r.resolution == res and r.dt == dt]
+                    if not hit:
+                        cells.append(f"{'':>17s}")
+                        continue
+                    r = hit[0]
+                    err = f"{100 * r.error:.2f}%" if r.stable else "diverged"
+                    cells.append(f"{err + ' (' + fmt_time(r.wall.median) + ')':>17s}")
+                self.say(f"      {res:5d}".ljust(len(prefix)) + "".join(cells))
         self._csv("pyelastica_screening.csv",
                   ["code", "setting", "resolution", "dt_s", "steps", "error", "wall_s"],
                   [[r.code, r.setting, r.resolution, r.dt, r.steps, r.error, r.wall.median]
                    for r in screened])
+        self.say("  PyElastica 'rotary inertia x0.5': the round section's rotary inertia halved (still "
+                 "~100x the card's); at x1 it is a Rayleigh beam and its error stalls near 1.1%")
         self.say("  fastest within each tolerance, re-timed (res = nodes for debspring, elements "
                  "for PyElastica):")
         self.say(f"    {'tol':>4s} {'code':10s} {'setting':26s} {'res':>4s} {'dt (s)':>9s} "

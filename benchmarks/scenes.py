@@ -55,14 +55,19 @@ def find_runner() -> Callable | None:
 
 def _scene(n_cards: int):
     """The default scene with ``n_cards`` cards, rendering and progress bars off."""
-    from debspring.scene import load_scene
+    from debspring.scene import Scene, load_scene
 
-    scene = load_scene("default")
+    try:
+        scene = load_scene("default")
+    except Exception:  # the shipped TOML missing (a partial install): its in-code defaults
+        scene = Scene()
     return scene.replace(deck={"n_cards": n_cards}, output={"render": False, "progress": False})
 
 
 def _call(runner: Callable, scene, out_dir: str):
-    """Call the runner with whatever output-folder and switches its signature takes."""
+    """Call the runner with whatever output-folder and switches its signature takes: no
+    output at all where ``out=None`` is accepted (the simulation alone), else a
+    temporary folder."""
     try:
         params = inspect.signature(runner).parameters
     except (TypeError, ValueError):
@@ -70,7 +75,8 @@ def _call(runner: Callable, scene, out_dir: str):
     kwargs = {}
     for name in ("out", "out_dir", "output_dir", "directory", "outdir"):
         if name in params:
-            kwargs[name] = out_dir
+            default = params[name].default
+            kwargs[name] = None if default is None else out_dir
             break
     for name, value in (("render", False), ("progress", False), ("write_vtk", False),
                         ("vtk", False)):
@@ -85,14 +91,36 @@ def measure(n_cards: int, repeats: int) -> SceneRow:
     runner = find_runner()
     if runner is None:
         return SceneRow(name, n_cards, None, NOT_AVAILABLE)
-    samples = []
+    samples, result = [], None
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(prefix="debspring-bench-") as tmp:
-            scene = _scene(n_cards)
-            t0 = time.perf_counter()
-            _call(runner, scene, tmp)
-            samples.append(time.perf_counter() - t0)
-    return SceneRow(name, n_cards, Timing.of(samples))
+            try:
+                scene = _scene(n_cards)
+                t0 = time.perf_counter()
+                result = _call(runner, scene, tmp)
+                samples.append(time.perf_counter() - t0)
+            except Exception as exc:  # a scene module mid-development must not sink the rest
+                return SceneRow(name, n_cards, Timing.of(samples) if samples else None,
+                                f"failed: {type(exc).__name__}: {exc}"[:200])
+    return SceneRow(name, n_cards, Timing.of(samples), _describe(result))
+
+
+def _describe(result) -> str:
+    """What the scene result says about itself (steps, simulated time), if anything."""
+    parts = []
+    for attr, fmt in (("steps", "{} steps"), ("simulated_time", "{:.3g} s simulated"),
+                      ("duration", "{:.3g} s simulated")):
+        value = getattr(result, attr, None)
+        if isinstance(value, (int, float)):
+            parts.append(fmt.format(value))
+    cards = getattr(result, "cards", None)
+    if cards is not None:
+        try:
+            rest = sum(getattr(c, "rest_time", None) is not None for c in cards)
+            parts.append(f"{rest}/{len(cards)} cards at rest")
+        except TypeError:
+            pass
+    return ", ".join(parts)
 
 
 def run(quick: bool = False, repeats: int = 3) -> list[SceneRow]:
