@@ -1,0 +1,71 @@
+"""Command line: ``python -m validation report|converge``.
+
+    python -m validation report --out report --level quick
+    python -m validation converge --quantity buckle-shape --nodes 11 21 41 81
+
+BLAS is pinned to one thread unless the environment says otherwise: the matrices are small
+and banded, where threads only add overhead (and noise to the timings of section 5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from .convergence import QUANTITIES
+    from .report import COMPARISONS
+    from .results import LEVELS
+    parser = argparse.ArgumentParser(prog="python -m validation",
+                                     description="Validate debspring against reference_fem "
+                                                 "and closed forms.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    rep = sub.add_parser("report", help="run every comparison and write DIR/index.html and "
+                                        "DIR/report.md")
+    rep.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    rep.add_argument("--level", default="quick", choices=LEVELS,
+                     help="quick: a few minutes, for CI; full: the convergence study")
+    rep.add_argument("--only", nargs="+", metavar="SECTION", choices=[c.key for c in COMPARISONS],
+                     help="run only these comparisons")
+    conv = sub.add_parser("converge", help="convergence study of one quantity by node count")
+    conv.add_argument("--quantity", required=True, choices=list(QUANTITIES))
+    conv.add_argument("--nodes", required=True, nargs="+", type=int, metavar="N")
+    conv.add_argument("--out", default="convergence", metavar="DIR",
+                      help="directory for the CSV and PNG (default: ./convergence)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 checks failed, 2 bad input)."""
+    args = _parser().parse_args(argv)
+    from .report import OutputDirectoryError, build_report, prepare_output
+    try:
+        if args.command == "report":
+            sections = build_report(args.out, args.level, only=args.only)
+            n_checks = sum(len(s.checks) for s in sections)
+            n_failed = sum(not c.passed for s in sections for c in s.checks)
+            errors = [s.title for s in sections if s.error]
+            print(f"[validation] report written to {os.path.join(args.out, 'index.html')} and "
+                  f"report.md: {n_checks - n_failed}/{n_checks} checks pass"
+                  + (f"; failed to compute: {', '.join(errors)}" if errors else ""))
+            return 0 if n_failed == 0 and not errors else 1
+        from .convergence import format_table, run_study, write_study
+        out = prepare_output(args.out)
+        study = run_study(args.quantity, args.nodes, progress=True)
+        print(f"{study.quantity.name}: {study.quantity.reference}")
+        print(format_table(study))
+        csv_path, png = write_study(study, out)
+        print(f"wrote {csv_path} and {png}")
+        return 0
+    except (OutputDirectoryError, ValueError) as err:
+        print(f"python -m validation: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
