@@ -76,9 +76,11 @@ DEBSPRING_QUICK: tuple[tuple[str, int, float], ...] = (
 #: is at the stability limit for 20-40 elements; rotary_scale 0.25 diverges at 1e-6).
 PYELASTICA_CANDIDATES: tuple[tuple[int, float, float], ...] = (
     (20, 1e-6, 1.0), (30, 1e-6, 1.0), (40, 1e-6, 0.5), (35, 1e-6, 0.5))
-PYELASTICA_QUICK: tuple[tuple[int, float, float], ...] = ((20, 1e-6, 1.0),)
-#: Tolerances compared: the issue's 1% and DESIGN.md's fallback 2%.
-TOLERANCES = (0.01, 0.02)
+PYELASTICA_QUICK: tuple[tuple[int, float, float], ...] = ((20, 1e-6, 1.0), (35, 1e-6, 0.5))
+#: Comparisons: (tolerance, PyElastica settings allowed; None = any). The issue's 1%, where
+#: PyElastica may halve its rotary inertia, and DESIGN.md's fallback 2% with the round
+#: section unmodified.
+TOLERANCES: tuple[tuple[float, str | None], ...] = ((0.01, None), (0.02, "circular section"))
 
 
 def reference(card: Card | None = None) -> ModalCantilever:
@@ -259,11 +261,13 @@ def warm_up_pyelastica(ref: ModalCantilever) -> None:
 
 @dataclass(frozen=True)
 class Comparison:
-    """The fastest run of each code within ``tolerance`` and the wall-time ratio."""
+    """The fastest run of each code within ``tolerance`` and the wall-time ratio;
+    ``pyelastica_setting`` names the only PyElastica setting allowed (None: any)."""
 
     tolerance: float
     debspring: Run | None
     pyelastica: Run | None
+    pyelastica_setting: str | None = None
 
     @property
     def ratio(self) -> float:
@@ -293,7 +297,7 @@ def _retime(pick: Run, ref: ModalCantilever, repeats: int) -> Run:
 
 
 def run(quick: bool = False, repeats: int = 5,
-        tolerances: Sequence[float] = TOLERANCES) -> tuple[list[Comparison], list[Run]]:
+        tolerances: Sequence[tuple[float, str | None]] = TOLERANCES) -> tuple[list[Comparison], list[Run]]:
     """Screen the candidates of both codes once, then re-time the three fastest debspring
     settings (PyElastica: the fastest; it takes seconds a run) within each tolerance
     ``repeats`` times (PyElastica: at most 3) and keep the best median.
@@ -311,17 +315,18 @@ def run(quick: bool = False, repeats: int = 5,
             screened.append(run_pyelastica(n, dt, ref, rot))
     comparisons = []
     timed: dict[tuple, Run] = {}
-    for tol in tolerances:
+    for tol, pe_setting in tolerances:
         best: dict[str, Run | None] = {}
         for code in ("debspring", "PyElastica"):
+            pool = [r for r in screened if r.code == code and
+                    (code == "debspring" or pe_setting is None or r.setting == pe_setting)]
             # one screening run is noisy: re-time the few fastest and keep the best median
-            finalists = _fastest_few([r for r in screened if r.code == code], tol,
-                                     3 if code == "debspring" else 1)
+            finalists = _fastest_few(pool, tol, 3 if code == "debspring" else 1)
             for pick in finalists:
                 key = (pick.code, pick.setting, pick.resolution, pick.dt)
                 if key not in timed:  # time each once even if it is a finalist twice
                     timed[key] = _retime(pick, ref, repeats)
             retimed = [timed[(p.code, p.setting, p.resolution, p.dt)] for p in finalists]
             best[code] = min(retimed, key=lambda r: r.wall.median) if retimed else None
-        comparisons.append(Comparison(tol, best["debspring"], best["PyElastica"]))
+        comparisons.append(Comparison(tol, best["debspring"], best["PyElastica"], pe_setting))
     return comparisons, screened

@@ -195,7 +195,7 @@ class Report:
         self.say("  PyElastica 'rotary inertia x0.5': the round section's rotary inertia halved (still "
                  "~100x the card's); at x1 it is a Rayleigh beam and its error stalls near 1.1%")
         self.say("  fastest within each tolerance, re-timed (res = nodes for debspring, elements "
-                 "for PyElastica):")
+                 "for PyElastica; at 2% PyElastica keeps the unmodified round section):")
         self.say(f"    {'tol':>4s} {'code':10s} {'setting':26s} {'res':>4s} {'dt (s)':>9s} "
                  f"{'steps':>7s} {'error':>8s} {'wall':>9s} {'runs':>4s}")
         rows = []
@@ -213,8 +213,9 @@ class Report:
                 self.say(f"    {100 * c.tolerance:3.0f}%: PyElastica {fmt_time(c.pyelastica.wall.median)}"
                          f" / debspring {fmt_time(c.debspring.wall.median)} = {c.ratio:.1f}x "
                          f"(target >= 10x): {ok}")
-                self.verdicts.append(f"item 3 PyElastica/debspring at {100 * c.tolerance:.0f}%: "
-                                     f"{c.ratio:.1f}x, {ok}")
+                which = c.pyelastica.setting
+                self.verdicts.append(f"item 3 PyElastica/debspring at {100 * c.tolerance:.0f}% "
+                                     f"(PyElastica {which}): {c.ratio:.1f}x, {ok}")
             else:
                 missing = [n for n, r in (("debspring", c.debspring), ("PyElastica", c.pyelastica))
                            if r is None]

@@ -131,8 +131,8 @@ def measure(n_nodes: int, integrator: str = "energy-midpoint", dt: float = DT,
     linear_solver : {"banded", "dense"}
         Newton's linear solver.
     instrument : bool
-        Also time assembly and solve separately (a second pass, so the wraps cannot
-        perturb the main figures).
+        Also time assembly and solve separately, in up to 3 further blocks (median), so
+        the wraps cannot perturb the main figures.
     """
     problem = released_cantilever(n_nodes)
     integ = make_integrator(integrator, NewtonOptions(linear_solver=linear_solver))
@@ -160,10 +160,16 @@ def measure(n_nodes: int, integrator: str = "energy-midpoint", dt: float = DT,
         its.append(iterations / n_steps)
     assembly = solve = float("nan")
     if instrument:
-        with instrumented() as clock:
-            if clock is not None:
+        per_call = []
+        for _ in range(max(1, min(repeats, 3))):  # median of up to 3 instrumented blocks
+            with instrumented() as clock:
+                if clock is None:
+                    break
                 block(n_steps)
-                assembly, solve = clock.per_call()
+                per_call.append(clock.per_call())
+        if per_call:
+            assembly = float(np.median([a for a, _ in per_call]))
+            solve = float(np.median([s for _, s in per_call]))
     return ScalingRow(integrator, n_nodes, Timing.of(per_step), Timing.of(per_iter),
                       float(np.median(its)), assembly, solve, n_steps)
 
