@@ -21,9 +21,12 @@ from tqdm import tqdm
 from debspring import INTEGRATORS, Card, ConvergenceError, State, System, buckle, make_integrator, simulate
 from reference_fem import analytic, elastica
 
+from reference_fem import vtk as ref_vtk
+
 from . import plotting
 from .results import Section
 from .tolerances import Tolerances
+from .vtk_output import PvdEntry, write_polyline, write_pvd
 
 #: A run whose total energy passes this multiple of the stored energy has blown up; it is
 #: stopped there (nothing physical can add energy to the free card).
@@ -125,7 +128,8 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
         f"verlet, dt {vr['dt']:.3g} s ({cfg['verlet_fraction']:g} of its limit), "
         f"{cfg['verlet_periods']} period(s)", vr["drift"] if vr["failed"] is None else float("inf")))
     _history_figure(section, runs, period)
-    _scene(section)
+    _vtk(section, card, n, cfg, period)
+    _scene(section, level)
 
 
 def _stored(section: Section, card: Card, cfg: dict, tolerances: Tolerances) -> None:
@@ -175,23 +179,76 @@ def _history_figure(section: Section, runs: list[dict], period: float) -> None:
                              "kinetic/elastic exchange.")
 
 
-def _scene(section: Section) -> None:
-    """The card spring scene, if debspring has it (written concurrently; optional)."""
-    for name in ("debspring.card_spring", "debspring.spring"):
-        try:
-            module = importlib.import_module(name)
-        except ImportError:
-            continue
-        runner = getattr(module, "card_spring_energy", None)
-        if runner is None:
-            section.text.append(f"Card spring scene: `{name}` exists but offers no "
-                                "`card_spring_energy()`; its kinetic-energy share is not "
-                                "available in this report.")
-            return
-        result = runner()
-        section.add_table("card_spring_energy", "Card spring scene: stored and kinetic energy",
-                          ["quantity", "value"], [[k, v] for k, v in dict(result).items()])
+def _vtk(section: Section, card: Card, n: int, cfg: dict, period: float) -> None:
+    """The release (energy-midpoint, one period, 40 frames) as a time series for ParaView,
+    with the FEM and closed-form elastica it starts from at t = 0."""
+    eq = buckle(card, n, cfg["release_ratio"])
+    system = System(eq.beam)
+    state = State(0.0, eq.positions.copy(), np.zeros_like(eq.positions))
+    steps = int(round(period / cfg["implicit_dt"]))
+    tr = simulate(system, state, steps * cfg["implicit_dt"], cfg["implicit_dt"],
+                  make_integrator("energy-midpoint"), save_every=max(1, steps // 40))
+    vtk_dir = section.out_dir / "vtk" / "release"
+    entries = []
+    for k, t in enumerate(tr.times):
+        path = write_polyline(vtk_dir / f"debspring_{k:03d}.vtu", tr.positions[k],
+                              {"velocity": np.column_stack([tr.velocities[k],
+                                                            np.zeros(len(tr.velocities[k]))]),
+                               "arclength": eq.beam.arclength})
+        entries.append(PvdEntry(path, float(t), 0, "debspring release"))
+    fem = ref_vtk.save_elastica(vtk_dir / "fem_initial.vtu", elastica(card, cfg["release_ratio"], n - 1))
+    ana = ref_vtk.save_elastica_shape(vtk_dir / "analytic_initial.vtu", card, cfg["release_ratio"])
+    entries += [PvdEntry(fem, 0.0, 1, "FEM elastica (initial shape)"),
+                PvdEntry(ana, 0.0, 2, "closed-form elastica (initial shape)")]
+    section.vtk.append(write_pvd(section.out_dir / "vtk" / "release.pvd", entries))
+
+
+def _scene(section: Section, level: str) -> None:
+    """The card spring scene (:func:`debspring.spring.card_spring`, written concurrently with
+    this package): for each card, the translational kinetic energy at ejection, 1/2 m v^2,
+    against the work the hand put into it. Optional: whatever keeps it from running is
+    reported as 'not available', never as a failure of this section. The quick level runs
+    only a built-in scene named 'quick' or 'ci' (the default scene takes minutes)."""
+    try:
+        from debspring.scene import builtin_scenes
+        from debspring.spring import card_spring
+        names = builtin_scenes()
+    except Exception as err:  # the module may not exist yet, or not import
+        section.text.append(f"Card spring scene: not available ({type(err).__name__}: {err}); "
+                            "the energy it turns into kinetic energy is not reported.")
         return
-    section.text.append("Card spring scene: not available (no `debspring.card_spring` module "
-                        "in this installation), so the energy it turns into kinetic energy is "
-                        "not reported.")
+    wanted = [n for n in (("quick", "ci") if level == "quick" else ("default",)) if n in names]
+    if not wanted:
+        section.text.append(f"Card spring scene: not available at level {level!r} (built-in "
+                            f"scenes: {', '.join(names) or 'none'}).")
+        return
+    t0 = time.perf_counter()
+    try:
+        result = card_spring(wanted[0], progress=False, render=False)
+    except Exception as err:
+        section.text.append(f"Card spring scene {wanted[0]!r}: not available, the run failed "
+                            f"({type(err).__name__}: {err}).")
+        return
+    wall = time.perf_counter() - t0
+    rows = []
+    for c in result.cards:
+        m = _card_mass(result)
+        ke = 0.5 * m * c.ejection_speed**2 if c.ejection_speed is not None else float("nan")
+        hand = c.budget.hand
+        rows.append([c.index, c.face, c.ejection_speed, ke, hand,
+                     ke / hand if hand > 0 else float("nan")])
+    section.add_table("card_spring_energy", f"Card spring scene {wanted[0]!r} ({wall:.0f} s): "
+                      "kinetic energy at ejection against the hand's work",
+                      ["card", "face", "ejection_speed_m_s", "kinetic_at_ejection_J",
+                       "hand_work_J", "kinetic_over_hand_work"], rows)
+    section.text.append(f"Card spring scene {wanted[0]!r}: energy closure "
+                        f"{result.energy_closure:.2e} of the hand's work.")
+
+
+def _card_mass(result) -> float:
+    """Mass of one card of a scene result, kg (from the scene's card, else the poker card)."""
+    try:
+        card = result.scene.card.card()
+        return float(card.mass)
+    except Exception:
+        return float(Card.poker().mass)

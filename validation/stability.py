@@ -178,30 +178,34 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
 
 def _figure(section: Section, card: Card, verlet_rows: list, summary: list, grid: list,
             cfg: dict) -> None:
-    fig, axes = plotting.new_figure(2, 1, width=6.0, height=4.8)
+    fig, axes = plotting.new_figure(2, 1, width=7.0, height=5.2)
     ax = axes[0, 0]
     nodes = np.array([r[0] for r in verlet_rows])
-    n_fine = np.geomspace(nodes.min(), max(nodes.max(), max(cfg["implicit_nodes"])), 100)
-    ax.loglog(n_fine, [explicit_limit(card, int(round(n))) for n in n_fine], "k:", lw=0.9,
+    n_fine = np.geomspace(min(nodes.min(), min(cfg["implicit_nodes"])),
+                          max(nodes.max(), max(cfg["implicit_nodes"])), 100)
+    ax.loglog(n_fine, [explicit_limit(card, int(round(n))) for n in n_fine], color="0.6", lw=3,
               label="dl sqrt(rho/E)")
     ax.loglog(n_fine, [bending_limit(card, int(round(n))) for n in n_fine], "k-.", lw=0.9,
               label="bending limit dl^2 sqrt(12 rho/E)/(2h)")
-    ax.loglog(nodes, [r[2] for r in verlet_rows], "ko-", label="verlet (bisection)")
+    ax.loglog(nodes, [r[2] for r in verlet_rows], "ko-", ms=4, label="verlet (bisection)")
     colors = {"implicit-euler": "C0", "implicit-midpoint": "C1", "energy-midpoint": "C2",
               "bdf2": "C3"}
-    styles = {"default": "-", "no-line-search": "--", "no-halving": "-.", "bare": ":"}
+    styles = {"default": ("s", "-"), "no-line-search": ("^", "--"), "no-halving": ("v", "-."),
+              "bare": ("o", ":")}
+    k = 0
     for name, c in colors.items():
-        for mode, style in styles.items():
+        for mode, (marker, style) in styles.items():
             pts = [(r[2], r[3]) for r in summary if r[0] == name and r[1] == mode]
             a = np.array(pts, float)
-            ax.loglog(a[:, 0], a[:, 1], "s" + style, color=c, ms=4, lw=0.9,
-                      label=f"{name}, {mode} Newton")
+            # lines that coincide are drawn 4% apart, or most would hide behind one another
+            ax.loglog(a[:, 0], a[:, 1] * 1.04**(k - 8), marker + style, color=c, ms=4, lw=0.9,
+                      mfc="none", label=f"{name}, {mode}")
+            k += 1
     ax.axhline(max(cfg["ladder"]), color="gray", lw=0.6)
-    ax.text(nodes.min(), max(cfg["ladder"]), " ladder top", fontsize=6, va="bottom")
     ax.set_xlabel("nodes")
     ax.set_ylabel("largest stable dt, s")
-    ax.set_title("largest stable step against node count")
-    ax.legend(fontsize=5.5, ncol=2)
+    ax.set_title("largest stable step (implicit: offset 4% apart to stay visible)", fontsize=9)
+    ax.legend(fontsize=5.5, ncol=2, loc="upper left", bbox_to_anchor=(0.0, -0.14))
     ax = axes[0, 1]
     labels = []
     ladder = sorted(cfg["ladder"])
