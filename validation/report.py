@@ -191,7 +191,7 @@ def _rel(path: Path, out: Path) -> str:
 def _md_table(columns: Sequence[str], rows: Sequence[Sequence]) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for r in rows:
-        lines.append("| " + " | ".join(format_value(x).replace("|", "/") for x in r) + " |")
+        lines.append("| " + " | ".join(format_value(x).replace("|", "\\|") for x in r) + " |")
     return lines
 
 
