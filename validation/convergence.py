@@ -199,6 +199,8 @@ def plot_study(ax, study: Study) -> None:
             x = study.dl[used]
             c = np.polyfit(np.log(x), np.log(err[used]), 1)
             ax.loglog(x, np.exp(np.polyval(c, np.log(x))), "--", color=color, lw=0.8)
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels of a short decade overlap
     ax.set_xlabel("dl = L / (N - 1), m")
     ax.set_ylabel("error")
     ax.set_title(f"{study.quantity.name}\n{study.quantity.reference}", fontsize=8)
