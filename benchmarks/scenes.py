@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -21,6 +24,9 @@ from .timing import Timing
 
 #: Target for the default scene, s (issue 6).
 DEFAULT_SCENE_TARGET = 10.0
+#: Wall-clock caps of one run, s: a scene still being written may run on or hang.
+TIMEOUT_DEFAULT = 300.0
+TIMEOUT_DECK = 1200.0
 NOT_AVAILABLE = "scene not available yet"
 
 
@@ -85,24 +91,55 @@ def _call(runner: Callable, scene, out_dir: str):
     return runner(scene, **kwargs)
 
 
-def measure(n_cards: int, repeats: int) -> SceneRow:
-    """Median wall time of ``repeats`` runs of the default scene with ``n_cards`` cards."""
+def measure(n_cards: int, repeats: int, timeout: float | None = None) -> SceneRow:
+    """Median wall time of ``repeats`` runs of the default scene with ``n_cards`` cards.
+
+    Each run is a child process (``python -m benchmarks.scenes N``, same environment, so the
+    same pinned BLAS) killed after ``timeout`` s: a scene that hangs or diverges becomes a
+    note in the table instead of stalling the benchmark. The child times only the call of
+    the runner.
+    """
     name = "default (4 cards)" if n_cards == 4 else f"deck ({n_cards} cards)"
+    if find_runner() is None:
+        return SceneRow(name, n_cards, None, NOT_AVAILABLE)
+    if timeout is None:
+        timeout = TIMEOUT_DEFAULT if n_cards <= 4 else TIMEOUT_DECK
+    samples, note = [], ""
+    for _ in range(repeats):
+        try:
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.scenes", str(n_cards)],
+                                  capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            note = f"timed out after {timeout:g} s"
+            break
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+        if proc.returncode != 0 or not lines:
+            tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            note = f"failed: {tail}"[:200]
+            break
+        out = json.loads(lines[-1])
+        if "error" in out:
+            note = f"failed: {out['error']}"[:200]
+            break
+        samples.append(out["wall_s"])
+        note = out.get("note", "")
+    return SceneRow(name, n_cards, Timing.of(samples) if samples else None, note)
+
+
+def measure_in_process(n_cards: int) -> dict:
+    """One run in this process: {"wall_s", "note"} or {"error"} (what the child prints)."""
     runner = find_runner()
     if runner is None:
-        return SceneRow(name, n_cards, None, NOT_AVAILABLE)
-    samples, result = [], None
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory(prefix="debspring-bench-") as tmp:
-            try:
-                scene = _scene(n_cards)
-                t0 = time.perf_counter()
-                result = _call(runner, scene, tmp)
-                samples.append(time.perf_counter() - t0)
-            except Exception as exc:  # a scene module mid-development must not sink the rest
-                return SceneRow(name, n_cards, Timing.of(samples) if samples else None,
-                                f"failed: {type(exc).__name__}: {exc}"[:200])
-    return SceneRow(name, n_cards, Timing.of(samples), _describe(result))
+        return {"error": NOT_AVAILABLE}
+    with tempfile.TemporaryDirectory(prefix="debspring-bench-") as tmp:
+        try:
+            scene = _scene(n_cards)
+            t0 = time.perf_counter()
+            result = _call(runner, scene, tmp)
+            wall = time.perf_counter() - t0
+        except Exception as exc:  # a scene module mid-development must not sink the rest
+            return {"error": f"{type(exc).__name__}: {exc}"}
+    return {"wall_s": wall, "note": _describe(result)}
 
 
 def _describe(result) -> str:
@@ -124,9 +161,22 @@ def _describe(result) -> str:
 
 
 def run(quick: bool = False, repeats: int = 3) -> list[SceneRow]:
-    """The default scene (``repeats`` runs; one in quick mode) and the 52-card deck (once;
-    skipped in quick mode)."""
-    rows = [measure(4, 1 if quick else repeats)]
+    """The default scene (``repeats`` runs; one in quick mode, capped at 60 s) and the
+    52-card deck (once; skipped in quick mode, and when the default scene did not finish,
+    since 13x as many cards would not either)."""
+    rows = [measure(4, 1 if quick else repeats, timeout=60.0 if quick else None)]
     if not quick:
-        rows.append(measure(52, 1))
+        if rows[0].wall is None:
+            note = NOT_AVAILABLE if rows[0].note == NOT_AVAILABLE else \
+                "skipped: the default scene did not finish"
+            rows.append(SceneRow("deck (52 cards)", 52, None, note))
+        else:
+            rows.append(measure(52, 1))
     return rows
+
+
+if __name__ == "__main__":  # the child process of measure(): one run, one JSON line
+    import os
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+    print(json.dumps(measure_in_process(int(sys.argv[1]) if len(sys.argv) > 1 else 4)))

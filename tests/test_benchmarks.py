@@ -216,3 +216,16 @@ def test_cli_rejects_unknown_sections():
     assert _parse(["--only", "dense,scaling"]).only == ["dense", "scaling"]
     with pytest.raises(SystemExit):
         _parse(["--only", "nope"])
+
+
+def test_scene_child_protocol_times_the_runner(monkeypatch):
+    calls = []
+
+    def fake_runner(scene, out=None, progress=None, render=None):
+        calls.append((scene.deck.n_cards, out, progress, render))
+        return type("Result", (), {"steps": 7})()
+
+    monkeypatch.setattr(scenes, "find_runner", lambda: fake_runner)
+    out = scenes.measure_in_process(3)
+    assert out["wall_s"] >= 0 and out["note"] == "7 steps"
+    assert calls == [(3, None, False, False)]   # no output, no progress bar, no rendering
