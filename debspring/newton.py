@@ -12,6 +12,9 @@ from . import banded, checks
 
 Array = NDArray[np.float64]
 
+#: Full Newton steps allowed in a row without beating the best merit before backtracking.
+WATCHDOG = 10
+
 
 @dataclass(frozen=True)
 class NewtonOptions:
@@ -25,8 +28,8 @@ class NewtonOptions:
     max_iterations : int
         Iteration cap; past it the solve fails (and a dynamic step is halved).
     line_search : bool
-        Backtrack along the Newton direction until the residual norm falls (Armijo test
-        on 1/2 |r|^2, Nocedal & Wright 2006, sec. 3.1 and 11.2). Off: full steps only.
+        Safeguard full Newton steps with a watchdog and an Armijo backtracking search on
+        1/2 |r|^2 (Nocedal & Wright 2006, sec. 3.1, 11.2, 15.6). Off: full steps only.
     linear_solver : {"banded", "dense"}
         ``"dense"`` is the O(N^3) approach kept for benchmarks.
     """
@@ -78,15 +81,22 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
 
     Notes
     -----
-    Each iteration evaluates the residual and Jacobian at the full Newton step first;
-    only if that fails the Armijo test on 1/2 |scale r|^2 does it backtrack, so an
-    iteration that needs no line search costs one evaluation.
+    Each iteration evaluates the residual and Jacobian at the full Newton step first. With
+    the line search on, a full step that raises the merit 1/2 |scale r|^2 is still taken up
+    to ``WATCHDOG`` times in a row: with the stiff axial springs of a card the full step
+    often overshoots the merit once and then converges quadratically, where a monotone
+    Armijo search crawls (Chamberlain et al. 1982, "The watchdog technique"; Nocedal &
+    Wright 2006, sec. 15.6). If the merit has not fallen below the best point by then, the
+    solve returns to that point and backtracks along its Newton direction.
     """
     x = np.array(x0, float)
     r, jac = system(x)
+    merit = _merit(r, scale)
     norm = _norm(r * scale)
     if callable(tol):
         tol = tol(norm)
+    best = None  # (x, merit, Newton direction) of the lowest merit seen
+    stalled = 0
     for it in range(1, options.max_iterations + 1):
         if not np.isfinite(norm):
             return NewtonResult(x, it - 1, norm, False)
@@ -95,13 +105,19 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
         dx = banded.solve(jac, -r, options.linear_solver)
         if not np.all(np.isfinite(dx)):
             return NewtonResult(x, it, float("nan"), False)
+        if best is None or merit < best[1]:
+            best, stalled = (x, merit, dx), 0
         trial = x + dx
         r_trial, jac_trial = system(trial)
-        merit, merit_trial = _merit(r, scale), _merit(r_trial, scale)
-        if options.line_search and not merit_trial <= (1.0 - 1e-4) * merit:
-            trial = _backtrack(residual, x, dx, merit, scale)
-            r_trial, jac_trial = system(trial)
-        x, r, jac = trial, r_trial, jac_trial
+        merit_trial = _merit(r_trial, scale)
+        if options.line_search and not merit_trial <= (1.0 - 1e-4) * best[1]:
+            if stalled < WATCHDOG and np.isfinite(merit_trial):
+                stalled += 1
+            else:
+                trial = _backtrack(residual, best[0], best[2], best[1], scale)
+                r_trial, jac_trial = system(trial)
+                merit_trial, stalled = _merit(r_trial, scale), 0
+        x, r, jac, merit = trial, r_trial, jac_trial, merit_trial
         norm = _norm(r * scale)
         if _norm(dx) <= step_tol and norm <= 100.0 * tol:
             return NewtonResult(x, it, norm, True)
