@@ -41,7 +41,7 @@ from debspring.card import Card
 from .beam import EigenSolveError, lowest_modes
 
 #: Supports of the vibration problem.
-SUPPORTS = ("free", "clamped-free", "simply-supported")
+SUPPORTS = ("free", "clamped-free", "pinned", "simply-supported")
 #: Discretisations.
 ELEMENTS = ("conforming", "morley")
 #: Conditions of the loaded (short) edges and of the sides (long edges) in buckling.
@@ -256,9 +256,10 @@ def plate_frequencies(card: Card, n_cells: int, support: str, count: int,
     n_cells : int
         Cells along the length, >= 2; the width gets round(n_cells W / L) (square cells).
         Morley splits each cell into two triangles.
-    support : {"free", "clamped-free", "simply-supported"}
-        Free plate; clamped on the short edge x = 0 (length W) with the rest free; or all
-        four edges simply supported.
+    support : {"free", "clamped-free", "pinned", "simply-supported"}
+        Free plate; clamped on the short edge x = 0 (length W) with the rest free; simply
+        supported on both short edges with the long sides free (the plate counterpart of
+        the pinned-pinned beam); or all four edges simply supported.
     count : int
         Elastic modes wanted (the 3 rigid modes of the free plate are dropped).
     element : {"conforming", "morley"}
@@ -280,6 +281,7 @@ def plate_frequencies(card: Card, n_cells: int, support: str, count: int,
     basis = _basis(card, n_cells, element)
     edges = {"free": (("free", "free"), "free"),
              "clamped-free": (("clamped", "free"), "free"),
+             "pinned": (("simply-supported",) * 2, "free"),
              "simply-supported": (("simply-supported",) * 2, "simply-supported")}[support]
     free = basis.complement_dofs(_fixed_dofs(basis, *edges))
     stiffness = _bending_form(card.poisson_ratio).assemble(basis)[free][:, free]

@@ -138,3 +138,13 @@ def test_bad_input_names_parameter_value_and_allowed(card, call, match):
 def test_too_many_modes_raise(card):
     with pytest.raises(EigenSolveError, match="asked for 200 modes"):
         P.plate_frequencies(card, 2, "free", 200)
+
+
+def test_pinned_card_lies_between_the_beam_models(card):
+    # short edges simply supported, long sides free: the plate's first mode bends along the
+    # length at a frequency between the EI beam and the cylindrical-bending D b beam
+    modes = P.plate_frequencies(card, 16, "pinned", 2)
+    beam_ei = A.beam_frequencies(card, "pinned", 1)[0]
+    beam_db = beam_ei / np.sqrt(1.0 - card.poisson_ratio**2)
+    assert modes.labels[0] == "bending-length"
+    assert beam_ei < modes.frequencies[0] < beam_db

@@ -45,28 +45,9 @@ SETTINGS = {
 
 
 def plate_modes(card: Card, n_cells: int, support: str, count: int) -> ref_plate.PlateModes:
-    """Plate modes for a beam support: ``pinned`` is simply supported short edges with free
-    long edges (the card's pinned-pinned), which :func:`reference_fem.plate.plate_frequencies`
-    does not offer (its ``simply-supported`` holds all four edges), so it is assembled here
-    from the same forms and helpers."""
-    if support != "pinned":
-        return ref_plate.plate_frequencies(card, n_cells, support, count)
-    basis = ref_plate._basis(card, n_cells, "conforming")
-    fixed = ref_plate._fixed_dofs(basis, ("simply-supported",) * 2, "free")
-    free = basis.complement_dofs(fixed)
-    stiffness = ref_plate._bending_form(card.poisson_ratio).assemble(basis)[free][:, free]
-    mass = ref_plate._mass.assemble(basis)[free][:, free]
-    values, vectors = ref_beam.lowest_modes(stiffness, mass, count, 0)
-    full = np.zeros((basis.N, count))
-    full[free] = vectors
-    fractions = ref_plate._curvature_fractions(basis, full)
-    rate = card.plate_rigidity / (card.density * card.thickness * card.length**4)
-    return ref_plate.PlateModes(
-        frequencies=np.sqrt(values * rate) / (2.0 * np.pi),
-        labels=tuple(ref_plate.classify_mode(f) for f in fractions),
-        curvature_fractions=fractions, mesh=ref_plate._physical_mesh(basis, card),
-        shapes=ref_plate._vertex_values(basis, full), support="pinned (SS short edges)",
-        element="conforming")
+    """Plate modes for a beam support (``pinned``: simply supported short edges, free long
+    edges), conforming element."""
+    return ref_plate.plate_frequencies(card, n_cells, support, count)
 
 
 def overlaps(plate: ref_plate.PlateModes, beam_x: np.ndarray, beam_shapes: np.ndarray) -> np.ndarray:
