@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import checks, energies
+from . import checks, energies, kernels
 from .banded import ChainLayout
 from .card import Card
 
@@ -145,9 +145,9 @@ class DiscreteBeam:
         """Per-element energies, gradients and (optionally) Hessians at ``positions`` (N, 2)."""
         q = np.asarray(positions, float).reshape(-1, 2)
         edges = q[1:] - q[:-1]
-        es, gs, hs = energies.stretch(edges, self.rest_lengths, self.card.EA, hessian)
-        eb, gb, hb = energies.bend(edges[:-1], edges[1:], self._voronoi_interior, self.card.EI,
-                                   self.natural_curvature, self.curvature_measure, hessian)
+        es, gs, hs = kernels.stretch(edges, self.rest_lengths, self.card.EA, hessian)
+        eb, gb, hb = kernels.bend(edges, self._voronoi_interior, self.card.EI,
+                                  self.natural_curvature, self.curvature_measure, hessian)
         return ElementTerms(es, gs, hs, eb, gb, hb)
 
     def evaluate(self, positions: Array, hessian: bool = True) -> ElasticState:

@@ -162,8 +162,10 @@ class _Implicit(Integrator):
             elastic = elastic_at(q, v1, hessian)
             ext = system.external(st.t_eval, q, st.v_base + st.theta * v1)
             f = ext.force - elastic.gradient.reshape(-1, 2)
-            sf = f.copy()
-            sf[held] = np.einsum("nab,nb->na", s_held, f[held])
+            sf = f
+            if len(held):
+                sf = f.copy()
+                sf[held] = np.einsum("nab,nb->na", s_held, f[held])
             r = m_col * (v1 - v_hat) - gh * sf
             last["x"], last["f"] = x, f
             return r.ravel(), elastic, ext

@@ -125,7 +125,7 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
 
 
 def _norm(r: Array) -> float:
-    return float(np.max(np.abs(r))) if r.size else 0.0
+    return float(np.abs(r).max()) if r.size else 0.0
 
 
 def _merit(r: Array, scale: Array | float) -> float:

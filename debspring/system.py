@@ -46,6 +46,8 @@ class System:
     def external(self, t: float, q: Array, v: Array) -> NodeForce:
         """Sum of the external forces and their Jacobian blocks at (t, q, v)."""
         n = len(q)
+        if not self.forces:
+            return NodeForce(np.zeros((n, 2)))
         force = np.zeros((n, 2))
         dq = dv = None
         for f in self.forces:

@@ -1,0 +1,126 @@
+"""Compiled element kernels: the same stretching and bending terms as
+:mod:`debspring.energies`, one loop over elements, compiled by numba when it is installed.
+
+NumPy pays about a microsecond per array operation, and the bending Hessian takes a few
+dozen of them, which at 51 nodes costs more than the arithmetic. A compiled loop does
+the same arithmetic (the formulas and citations are in :mod:`debspring.energies`, the
+reference implementation the tests compare these kernels against to round-off) in a few
+microseconds. Without numba, or with ``DEBSPRING_KERNELS=numpy``, the NumPy reference
+is used instead.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import energies
+
+try:  # optional: the "fast" extra
+    import numba
+except ImportError:  # pragma: no cover - exercised where numba is absent
+    numba = None
+
+#: True when the compiled kernels are in use.
+COMPILED = numba is not None and os.environ.get("DEBSPRING_KERNELS", "") != "numpy"
+_MEASURE_CODES = {"tangent": 0, "angle": 1, "sine": 2}
+
+
+def _stretch_loop(edges, rest, EA, hessian, energy, grad, hess):
+    for e in range(edges.shape[0]):
+        x, y = edges[e, 0], edges[e, 1]
+        length = np.sqrt(x * x + y * y)
+        strain = length / rest[e] - 1.0
+        energy[e] = 0.5 * EA * rest[e] * strain * strain
+        tx, ty = x / length, y / length
+        tension = EA * strain
+        grad[e, 0] = -tension * tx
+        grad[e, 1] = -tension * ty
+        grad[e, 2] = tension * tx
+        grad[e, 3] = tension * ty
+        if hessian:
+            c_geo = tension / length
+            c_tt = EA / rest[e] - c_geo
+            hxx = c_tt * tx * tx + c_geo
+            hxy = c_tt * tx * ty
+            hyy = c_tt * ty * ty + c_geo
+            for a in range(2):
+                for b in range(2):
+                    sign = 1.0 if a == b else -1.0
+                    hess[e, 2 * a, 2 * b] = sign * hxx
+                    hess[e, 2 * a, 2 * b + 1] = sign * hxy
+                    hess[e, 2 * a + 1, 2 * b] = sign * hxy
+                    hess[e, 2 * a + 1, 2 * b + 1] = sign * hyy
+
+
+def _bend_loop(edges, lv, EI, natural, measure, hessian, energy, grad, hess):
+    c1 = (-1.0, 1.0, 0.0)
+    c2 = (0.0, -1.0, 1.0)
+    dphi = np.empty(6)
+    for e in range(edges.shape[0] - 1):
+        x1, y1, x2, y2 = edges[e, 0], edges[e, 1], edges[e + 1, 0], edges[e + 1, 1]
+        r1, r2 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2
+        phi = np.arctan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2)
+        if measure == 0:
+            kappa = 2.0 * np.tan(0.5 * phi)
+            dk = 1.0 + 0.25 * kappa * kappa
+            ddk = 0.5 * kappa * dk
+        elif measure == 1:
+            kappa, dk, ddk = phi, 1.0, 0.0
+        else:
+            kappa, dk, ddk = 2.0 * np.sin(0.5 * phi), np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
+        k = EI / lv[e]
+        mismatch = kappa - natural[e]
+        energy[e] = 0.5 * k * mismatch * mismatch
+        dE = k * mismatch * dk
+        dphi[0], dphi[1] = -y1 / r1, x1 / r1
+        dphi[4], dphi[5] = -y2 / r2, x2 / r2
+        dphi[2], dphi[3] = -dphi[0] - dphi[4], -dphi[1] - dphi[5]
+        for i in range(6):
+            grad[e, i] = dE * dphi[i]
+        if hessian:
+            ddE = k * (dk * dk + mismatch * ddk)
+            q1, q2 = dE / (r1 * r1), dE / (r2 * r2)
+            # dE * [kron(P2, H(e2)) - kron(P1, H(e1))], H = [[a, b], [b, -a]] of atan2
+            a1, b1 = -2.0 * x1 * y1 * q1, (x1 * x1 - y1 * y1) * q1
+            a2, b2 = 2.0 * x2 * y2 * q2, (y2 * y2 - x2 * x2) * q2
+            for i in range(3):
+                for j in range(3):
+                    p1, p2 = c1[i] * c1[j], c2[i] * c2[j]
+                    a = p1 * a1 + p2 * a2
+                    b = p1 * b1 + p2 * b2
+                    hess[e, 2 * i, 2 * j] = a + ddE * dphi[2 * i] * dphi[2 * j]
+                    hess[e, 2 * i, 2 * j + 1] = b + ddE * dphi[2 * i] * dphi[2 * j + 1]
+                    hess[e, 2 * i + 1, 2 * j] = b + ddE * dphi[2 * i + 1] * dphi[2 * j]
+                    hess[e, 2 * i + 1, 2 * j + 1] = -a + ddE * dphi[2 * i + 1] * dphi[2 * j + 1]
+
+
+if COMPILED:
+    _stretch_loop = numba.njit(cache=True, fastmath=False)(_stretch_loop)
+    _bend_loop = numba.njit(cache=True, fastmath=False)(_bend_loop)
+
+
+def stretch(edges, rest_lengths, EA, hessian=True):
+    """Same as :func:`debspring.energies.stretch`, compiled where numba is available."""
+    if not COMPILED:
+        return energies.stretch(edges, rest_lengths, EA, hessian)
+    n = len(edges)
+    energy, grad = np.empty(n), np.empty((n, 4))
+    hess = np.empty((n, 4, 4)) if hessian else np.empty((0, 4, 4))
+    _stretch_loop(np.ascontiguousarray(edges), rest_lengths, float(EA), hessian, energy, grad, hess)
+    return energy, grad, hess if hessian else None
+
+
+def bend(edges, voronoi_lengths, EI, natural, measure, hessian=True):
+    """:func:`debspring.energies.bend` over consecutive edge pairs of ``edges`` (E+1, 2)."""
+    if not COMPILED:
+        return energies.bend(edges[:-1], edges[1:], voronoi_lengths, EI, natural, measure, hessian)
+    n = len(edges) - 1
+    energy, grad = np.empty(n), np.empty((n, 6))
+    hess = np.empty((n, 6, 6)) if hessian else np.empty((0, 6, 6))
+    nat = natural if isinstance(natural, np.ndarray) and natural.shape == (n,) else \
+        np.ascontiguousarray(np.broadcast_to(np.asarray(natural, float), (n,)))
+    _bend_loop(np.ascontiguousarray(edges), voronoi_lengths, float(EI), nat,
+               _MEASURE_CODES[measure], hessian, energy, grad, hess)
+    return energy, grad, hess if hessian else None

@@ -1,0 +1,32 @@
+"""The compiled element kernels reproduce the NumPy reference energies to round-off."""
+
+import numpy as np
+import pytest
+
+from debspring import Card, DiscreteBeam, kernels
+from debspring.energies import CURVATURE_MEASURES, bend, stretch
+
+pytestmark = pytest.mark.skipif(not kernels.COMPILED, reason="numba not installed")
+
+
+@pytest.mark.parametrize("measure", CURVATURE_MEASURES)
+@pytest.mark.parametrize("scale", [1e-6, 1e-4, 3e-3])
+def test_kernels_match_numpy_reference(measure, scale):
+    beam = DiscreteBeam.uniform(Card.poker(), 23, natural_curvature=4.0, curvature_measure=measure)
+    q = beam.straight() + np.random.default_rng(7).normal(scale=scale, size=(23, 2))
+    edges = q[1:] - q[:-1]
+    lv = 0.5 * (beam.rest_lengths[:-1] + beam.rest_lengths[1:])
+    for got, ref in [
+        (kernels.stretch(edges, beam.rest_lengths, beam.card.EA), stretch(edges, beam.rest_lengths, beam.card.EA)),
+        (kernels.bend(edges, lv, beam.card.EI, beam.natural_curvature, measure),
+         bend(edges[:-1], edges[1:], lv, beam.card.EI, beam.natural_curvature, measure)),
+    ]:
+        for a, b in zip(got, ref):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+
+
+def test_kernels_without_hessian_return_none():
+    beam = DiscreteBeam.uniform(Card.poker(), 5)
+    edges = np.diff(beam.straight(), axis=0)
+    assert kernels.stretch(edges, beam.rest_lengths, 1.0, hessian=False)[2] is None
+    assert kernels.bend(edges, beam.rest_lengths[1:], 1.0, np.zeros(3), "angle", hessian=False)[2] is None
