@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import checks
 
 Array = NDArray[np.float64]
+_IDENTITY = np.array([1.0, 0.0, 0.0, 1.0])
 
 
 class Constraints:
@@ -86,7 +87,7 @@ class Constraints:
     @property
     def constrained_nodes(self) -> NDArray[np.int64]:
         """Indices of the nodes whose projector is not the identity."""
-        return np.flatnonzero(np.any(self.projector != np.eye(2), axis=(1, 2)))
+        return np.flatnonzero((self.projector.reshape(-1, 4) != _IDENTITY).any(axis=1))
 
     def weights(self, masses: Array) -> Array:
         """Modified inverse masses W_i = S_i / m_i, (N, 2, 2) in 1/kg."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from . import kernels
 from .beam import DiscreteBeam, ElasticState
 
 Array = NDArray[np.float64]
@@ -39,6 +40,15 @@ _A = {2: _centering(2), 3: _centering(3)}
 def _element(u0: Array, u1: Array, gm: Array, g1: Array, hm: Array | None, d: Array,
              k: int) -> tuple[Array, Array | None]:
     """Discrete gradient (E, 2k) and, if ``hm`` is given, its Jacobian d/dq1 (E, 2k, 2k)."""
+    compiled = kernels.element_discrete_gradient(u0, u1, gm, g1, hm, d, k)
+    if compiled is not None:
+        return compiled
+    return _element_numpy(u0, u1, gm, g1, hm, d, k)
+
+
+def _element_numpy(u0: Array, u1: Array, gm: Array, g1: Array, hm: Array | None, d: Array,
+                   k: int) -> tuple[Array, Array | None]:
+    """NumPy reference of :func:`_element`."""
     ad = (d.reshape(len(d), k, 2) - d.reshape(len(d), k, 2).mean(axis=1, keepdims=True)).reshape(d.shape)
     dad = np.einsum("ei,ei->e", d, ad)
     num = u1 - u0 - np.einsum("ei,ei->e", gm, d)

@@ -103,8 +103,16 @@ class Integrator(ABC):
         """
         dt = checks.positive("dt", dt)
         if constraints is None:
-            constraints = Constraints(system.beam.n_nodes)
+            constraints = self._free(system.beam.n_nodes)
         return self._advance(system, state, dt, constraints, 0)
+
+    def _free(self, n_nodes: int) -> Constraints:
+        """An unconstrained set for ``n_nodes`` (cached: it is read, never written, here)."""
+        cached = getattr(self, "_free_constraints", None)
+        if cached is None or cached.n_nodes != n_nodes:
+            cached = Constraints(n_nodes)
+            self._free_constraints = cached
+        return cached
 
     def _advance(self, system: System, state: State, dt: float, constraints: Constraints,
                  depth: int) -> StepResult:
@@ -148,7 +156,7 @@ class _Implicit(Integrator):
         v_hat += constraints.constrained_velocity
         gh = st.gamma * dt
         m_col = masses[:, None]
-        inv_m = np.repeat(1.0 / masses, 2)
+        dof_masses = system.dof_masses
         elastic_at = self._elastic_forces(beam, state, st, dt)
         last = {}
 
@@ -180,7 +188,7 @@ class _Implicit(Integrator):
                 blocks = -gh * (dfx + dfv)
             ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
             layout.project_rows(ab, held, s_held)
-            ab[DIAGONAL_ROW] += np.repeat(masses, 2)
+            ab[DIAGONAL_ROW] += dof_masses
             return r, ab
 
         v_scale = float(np.max(np.abs(v_hat)))
@@ -188,12 +196,14 @@ class _Implicit(Integrator):
         res = newton.solve(system_fn, lambda x: forces(x, False)[0], v_hat.ravel(),
                            lambda kick: self.newton_options.rtol * max(v_scale, kick) + floor,
                            self.newton_options, step_tol=1e3 * EPS * (v_scale + floor),
-                           scale=inv_m)
+                           scale=1.0 / dof_masses)
         if not res.converged:
             return None, res.residual
         v1 = res.x.reshape(-1, 2)
         q1 = st.q_end_base + st.beta_end * dt * v1
-        f = last["f"] if last.get("x") is res.x else forces(res.x, False) and last["f"]
+        if last.get("x") is not res.x:  # the forces at the solution, unless just computed
+            forces(res.x, False)
+        f = last["f"]
         reaction = m_col * (v1 - st.v_pred) / gh - f
         new = State(state.t + dt, q1, v1, (state.positions, state.velocities, dt))
         return StepResult(new, reaction, res.iterations), res.residual
@@ -206,9 +216,7 @@ class _Implicit(Integrator):
     def _round_off_floor(system: System, gh: float) -> float:
         """The velocity residual that round-off alone leaves, m/s: 64 eps EA L / l_min, the
         error of the stiff axial force, over the lightest node's mass, times gh."""
-        beam = system.beam
-        floor_force = 64.0 * EPS * beam.card.EA * beam.length / beam.rest_lengths.min()
-        return gh * floor_force / system.masses.min()
+        return gh * system.axial_round_off / system.masses.min()
 
 
 class ImplicitEuler(_Implicit):

@@ -96,9 +96,44 @@ def _bend_loop(edges, lv, EI, natural, measure, hessian, energy, grad, hess):
                     hess[e, 2 * i + 1, 2 * j + 1] = -a + ddE * dphi[2 * i + 1] * dphi[2 * j + 1]
 
 
+def _gradient_loop(u0, u1, gm, g1, hm, d, k, hessian, tiny, force, jac):
+    m = 2 * k
+    ad = np.empty(m)
+    dc = np.empty(m)
+    for e in range(d.shape[0]):
+        for a in range(2):
+            mean = 0.0
+            for n in range(k):
+                mean += d[e, 2 * n + a]
+            mean /= k
+            for n in range(k):
+                ad[2 * n + a] = d[e, 2 * n + a] - mean
+        dad = 0.0
+        gd = 0.0
+        for i in range(m):
+            dad += d[e, i] * ad[i]
+            gd += gm[e, i] * d[e, i]
+        num = u1[e] - u0[e] - gd
+        active = abs(num) > tiny * (abs(u0[e]) + abs(u1[e])) and dad > 0.0
+        c = num / dad if active else 0.0
+        for i in range(m):
+            force[e, i] = gm[e, i] + c * ad[i]
+        if hessian:
+            for i in range(m):
+                hd = 0.0
+                for j in range(m):
+                    hd += hm[e, i, j] * d[e, j]
+                dc[i] = (g1[e, i] - gm[e, i] - 0.5 * hd - 2.0 * c * ad[i]) / dad if active else 0.0
+            for i in range(m):
+                for j in range(m):
+                    centering = (1.0 if i == j else 0.0) - (1.0 / k if i % 2 == j % 2 else 0.0)
+                    jac[e, i, j] = 0.5 * hm[e, i, j] + c * centering + ad[i] * dc[j]
+
+
 if COMPILED:
-    _stretch_loop = numba.njit(cache=True, fastmath=False)(_stretch_loop)
-    _bend_loop = numba.njit(cache=True, fastmath=False)(_bend_loop)
+    _stretch_loop = numba.njit(cache=True)(_stretch_loop)
+    _bend_loop = numba.njit(cache=True)(_bend_loop)
+    _gradient_loop = numba.njit(cache=True)(_gradient_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -124,3 +159,17 @@ def bend(edges, voronoi_lengths, EI, natural, measure, hessian=True):
     _bend_loop(np.ascontiguousarray(edges), voronoi_lengths, float(EI), nat,
                _MEASURE_CODES[measure], hessian, energy, grad, hess)
     return energy, grad, hess if hessian else None
+
+
+def element_discrete_gradient(u0, u1, gm, g1, hm, d, k):
+    """The element discrete gradient of :mod:`debspring.discrete_gradient` (force and,
+    when ``hm`` is given, its Jacobian), compiled; None where numba is absent."""
+    if not COMPILED:
+        return None
+    n, m = d.shape
+    force = np.empty((n, m))
+    hessian = hm is not None
+    jac = np.empty((n, m, m)) if hessian else np.empty((0, m, m))
+    _gradient_loop(u0, u1, gm, g1, hm if hessian else np.empty((0, m, m)), np.ascontiguousarray(d),
+                   k, hessian, 64.0 * np.finfo(float).eps, force, jac)
+    return force, jac if hessian else None

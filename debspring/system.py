@@ -40,8 +40,22 @@ class System:
         """Lumped node masses, kg."""
         return self._masses
 
+    @property
+    def dof_masses(self) -> Array:
+        """Node masses repeated per DOF (2N,), kg."""
+        return self._dof_masses
+
+    @property
+    def axial_round_off(self) -> float:
+        """Round-off floor of the stiff axial force, N: 64 eps EA L / l_min."""
+        return self._axial_round_off
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_masses", self.beam.masses)
+        masses = self.beam.masses
+        object.__setattr__(self, "_masses", masses)
+        object.__setattr__(self, "_dof_masses", np.repeat(masses, 2))
+        object.__setattr__(self, "_axial_round_off", 64.0 * np.finfo(float).eps * self.beam.card.EA
+                           * self.beam.length / self.beam.rest_lengths.min())
 
     def external(self, t: float, q: Array, v: Array) -> NodeForce:
         """Sum of the external forces and their Jacobian blocks at (t, q, v)."""

@@ -30,3 +30,18 @@ def test_kernels_without_hessian_return_none():
     edges = np.diff(beam.straight(), axis=0)
     assert kernels.stretch(edges, beam.rest_lengths, 1.0, hessian=False)[2] is None
     assert kernels.bend(edges, beam.rest_lengths[1:], 1.0, np.zeros(3), "angle", hessian=False)[2] is None
+
+
+def test_compiled_discrete_gradient_matches_numpy_reference():
+    from debspring.discrete_gradient import _element_numpy
+    rng = np.random.default_rng(11)
+    for k in (2, 3):
+        m = 2 * k
+        u0, u1 = rng.random(9), rng.random(9)
+        gm, g1, d = rng.normal(size=(9, m)), rng.normal(size=(9, m)), rng.normal(size=(9, m))
+        hm = rng.normal(size=(9, m, m))
+        d[0] = 0.0  # an element that did not move: no correction
+        got = kernels.element_discrete_gradient(u0, u1, gm, g1, hm, d, k)
+        ref = _element_numpy(u0, u1, gm, g1, hm, d, k)
+        for a, b in zip(got, ref):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
