@@ -58,6 +58,7 @@ class ChainLayout:
         self._all_band = np.concatenate([self._element_band, self._node_band])
         self._grad_index = np.concatenate([self.stretch_dofs.ravel(), self.bend_dofs.ravel()])
         self._size = self.shape[0] * self.shape[1]
+        self._row_cache: dict[bytes, tuple] = {}
 
     @staticmethod
     def _dofs(nodes: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -109,17 +110,33 @@ class ChainLayout:
         """
         if len(nodes) == 0:
             return
-        n = self.n_dofs
-        cols = 2 * nodes[:, None] - 4 + np.arange(10)
-        valid = (cols >= 0) & (cols < n)
-        r0 = np.where(valid, DIAGONAL_ROW + 2 * nodes[:, None] - cols, 0)
-        cols = np.where(valid, cols, 0)
-        rows0 = np.where(valid, ab[r0, cols], 0.0)
-        rows1 = np.where(valid, ab[r0 + 1, cols], 0.0)
+        flat0, flat1, valid = self._row_index(nodes)
+        ab_flat = ab.reshape(-1)
+        rows0 = ab_flat[flat0] * valid
+        rows1 = ab_flat[flat1] * valid
         new0 = blocks[:, 0, 0, None] * rows0 + blocks[:, 0, 1, None] * rows1
         new1 = blocks[:, 1, 0, None] * rows0 + blocks[:, 1, 1, None] * rows1
-        ab[r0[valid], cols[valid]] = new0[valid]
-        ab[r0[valid] + 1, cols[valid]] = new1[valid]
+        ab_flat[flat0] = np.where(valid, new0, ab_flat[flat0])
+        ab_flat[flat1] = np.where(valid, new1, ab_flat[flat1])
+
+    def _row_index(self, nodes: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64], Array]:
+        """Flat storage indices of the two rows of each node over columns 2i-4 ... 2i+5, and
+        a 0/1 mask of the columns inside the matrix; cached per node set (contact sets
+        change rarely between steps)."""
+        key = nodes.tobytes()
+        hit = self._row_cache.get(key)
+        if hit is not None:
+            return hit
+        n = self.n_dofs
+        cols = 2 * nodes[:, None] - 4 + np.arange(10)
+        inside = (cols >= 0) & (cols < n)
+        cols = np.where(inside, cols, 0)
+        r0 = np.where(inside, DIAGONAL_ROW + 2 * nodes[:, None] - cols, 0)
+        hit = (r0 * n + cols, np.where(inside, (r0 + 1) * n + cols, 0), inside.astype(float))
+        if len(self._row_cache) > 256:
+            self._row_cache.clear()
+        self._row_cache[key] = hit
+        return hit
 
     def row_weight(self, stretch_hess: Array, bend_hess: Array, weights: Array) -> tuple[Array, Array]:
         """Left-multiply each node's rows by its 2x2 ``weights`` block (N, 2, 2).

@@ -265,7 +265,7 @@ class BDF2(_Implicit):
 
     def stencil(self, state: State, dt: float) -> _Stencil:
         prev = state.previous
-        if prev is None or not np.isclose(prev[2], dt, rtol=1e-12, atol=0.0):
+        if prev is None or abs(prev[2] - dt) > 1e-12 * dt:
             return ImplicitEuler.stencil(self, state, dt)  # type: ignore[arg-type]
         q0, v0 = state.positions, state.velocities
         qm, vm, _ = prev
