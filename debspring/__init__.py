@@ -22,6 +22,8 @@ from .modes import SUPPORTS, frequencies, mode_shapes
 from .newton import NewtonOptions
 from .statics import Equilibrium, buckle, cantilever
 from .system import State, System
+from .scene import Scene, load_scene
+from .spring import SpringResult, card_spring
 
 __all__ = [
     "Card", "DiscreteBeam", "Constraints", "System", "State", "Trajectory", "Equilibrium",
@@ -29,5 +31,6 @@ __all__ = [
     "Gravity", "PointForce", "ViscousDamping",
     "buckle", "cantilever", "frequencies", "mode_shapes", "release", "simulate",
     "make_integrator",
+    "card_spring", "SpringResult", "Scene", "load_scene",
 ]
 __version__ = "0.1.0"

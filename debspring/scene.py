@@ -1,0 +1,482 @@
+"""Card spring scenes: every parameter, in SI units, with its default, in one place.
+
+A scene is a TOML file whose tables mirror the dataclasses below ([card], [model], [hand],
+[deck], [release], [flight], [output]); a missing key takes the default documented here,
+an unknown key or a bad value is a :class:`SceneError` naming the key, the file and the
+line. ``debspring/scenes/default.toml`` (a poker deck) and ``paper.toml`` (the paper
+code's round rod, DESIGN.md sec. 3) ship with the package; :func:`load_scene` accepts a
+path or one of those names.
+
+Frame: x horizontal toward the front of the deck (where the cards spring to), y up. The
+card axis is vertical, tilted by ``hand.tilt`` toward the front; the front card's bottom
+node rests on the thumb at the origin when phase I ends; node 0 is the bottom (thumb)
+end, node N-1 the top (fingers) end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import sys
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from . import checks
+from .card import STIFFNESS_MODELS, Card
+from .energies import CURVATURE_MEASURES, DEFAULT_CURVATURE
+
+#: Integrators a scene may use: the energy budget needs their exact work expressions.
+SCENE_INTEGRATORS = ("energy-midpoint", "implicit-euler")
+#: Suits and ranks of card faces, e.g. "AS" ace of spades, "10H" ten of hearts.
+RANKS = ("A", "2", "3", "4", "5", "6", "7", "8", "9", "10", "J", "Q", "K")
+SUITS = ("S", "H", "D", "C")
+
+
+class SceneError(ValueError):
+    """A scene file or value is wrong; the message names the key, the file and the line."""
+
+
+@dataclass(frozen=True)
+class CardConfig:
+    """[card] The card's geometry and material.
+
+    length (m, 88.9e-3), width (m, 63.5e-3), thickness (m, 0.30e-3): a poker card.
+    youngs_modulus (Pa, 4e9), poisson_ratio (-, 0.3), density (kg/m^3, 1063).
+    stiffness_model ("beam"): EI = E b h^3/12; "plate-strip": EI/(1 - nu^2).
+    section ("rectangle"): "round" is the paper code's rod of ``radius`` (m), mapped to
+    the rectangle with the same area and second moment (h = sqrt(3) r, b = pi r / sqrt(3)).
+    """
+
+    length: float = 88.9e-3
+    width: float = 63.5e-3
+    thickness: float = 0.30e-3
+    youngs_modulus: float = 4.0e9
+    poisson_ratio: float = 0.3
+    density: float = 1063.0
+    stiffness_model: str = "beam"
+    section: str = "rectangle"
+    radius: float = 0.0
+
+    def validate(self) -> None:
+        checks.choice("card.section", self.section, ("rectangle", "round"))
+        checks.choice("card.stiffness_model", self.stiffness_model, STIFFNESS_MODELS)
+        if self.section == "round":
+            checks.positive("card.radius", self.radius)
+        else:
+            checks.positive("card.width", self.width)
+            checks.positive("card.thickness", self.thickness)
+        for name in ("length", "youngs_modulus", "density"):
+            checks.positive(f"card.{name}", getattr(self, name))
+        checks.in_open_interval("card.poisson_ratio", self.poisson_ratio, -1.0, 0.5)
+
+    def card(self) -> Card:
+        """The :class:`~debspring.card.Card` (a round rod as its equivalent rectangle)."""
+        width, thickness = self.width, self.thickness
+        if self.section == "round":
+            thickness = math.sqrt(3.0) * self.radius
+            width = math.pi * self.radius / math.sqrt(3.0)
+        return Card(self.length, width, thickness, self.youngs_modulus, self.poisson_ratio,
+                    self.density, self.stiffness_model)
+
+    @property
+    def contact_thickness(self) -> float:
+        """Thickness a card occupies in contact, m (a rod's diameter)."""
+        return 2.0 * self.radius if self.section == "round" else self.thickness
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """[model] Discretisation and material damping. n_nodes (25); integrator
+    ("energy-midpoint": the energy budget closes exactly; "implicit-euler", the paper's,
+    dissipates numerically); curvature_measure ("angle"); axial_damping (s, 3e-5):
+    Kelvin-Voigt dashpots on the edges, Rayleigh beta_R (damping ratio beta_R omega / 2:
+    about 1 for the first axial mode of a poker card, 0 for rigid motion and bending);
+    landing_integrator ("implicit-euler"): the scheme of a card once it has touched the
+    floor; the midpoint rule is not L-stable, and the stiff friction and plastic node
+    impacts of a card sliding on the floor leave it with velocities that alternate in sign
+    from step to step (implicit Euler's own dissipation is booked as "numerical")."""
+
+    n_nodes: int = 25
+    integrator: str = "energy-midpoint"
+    curvature_measure: str = DEFAULT_CURVATURE
+    axial_damping: float = 3e-5
+    landing_integrator: str = "implicit-euler"
+
+    def validate(self) -> None:
+        checks.integer_at_least("model.n_nodes", self.n_nodes, 5)
+        checks.choice("model.integrator", self.integrator, SCENE_INTEGRATORS)
+        checks.choice("model.curvature_measure", self.curvature_measure, CURVATURE_MEASURES)
+        checks.nonnegative("model.axial_damping", self.axial_damping)
+        checks.choice("model.landing_integrator", self.landing_integrator, SCENE_INTEGRATORS)
+
+
+@dataclass(frozen=True)
+class HandConfig:
+    """[hand] Phase I: bending by the fingers (top, pinned) and the thumb (bottom roller).
+
+    end_to_end_ratio (-, 0.85): target end-to-end distance d* over the card length.
+    feed_forward (N, 0.0 = the elastica load at d*, Timoshenko & Gere 1961 sec. 2.7).
+    kp (N/m, 5.0), kd (N s/m, 0.2): PD gains; 0 and 0 give the paper's constant push.
+    ramp_time (s, 0.03): smoothstep rise of the push.
+    tilt (deg, 0.0): card axis from vertical, toward the front.
+    damping (1/s, 5.0): mass-proportional damping of cards held in the hand.
+    perturbation_force (N, 1e-3) toward the front on the node at perturbation_position
+    (fraction of the length from the bottom, 0.5) during perturbation_time (s, 0.01,
+    a sin^2 pulse): picks the bow.
+    dt (s, 1e-3); max_time (s, 2.0): phase I fails if not in equilibrium by then.
+    equilibrium_speed (m/s, 1e-3) and equilibrium_force (N, 2e-3): phase I ends when every
+    node is slower and every free force component smaller (the out-of-balance force).
+    thumb_tip (m, 0.01): the thumb surface ends this far in front of the front card.
+    thumb_friction (-, 0.0): the paper's phase II slides without friction.
+    """
+
+    end_to_end_ratio: float = 0.85
+    feed_forward: float = 0.0
+    kp: float = 5.0
+    kd: float = 0.2
+    ramp_time: float = 0.03
+    tilt: float = 0.0
+    damping: float = 5.0
+    perturbation_force: float = 1e-3
+    perturbation_position: float = 0.5
+    perturbation_time: float = 0.01
+    dt: float = 1e-3
+    max_time: float = 2.0
+    equilibrium_speed: float = 1e-3
+    equilibrium_force: float = 2e-3
+    thumb_tip: float = 0.01
+    thumb_friction: float = 0.0
+
+    def validate(self) -> None:
+        checks.in_open_interval("hand.end_to_end_ratio", self.end_to_end_ratio, 0.0, 1.0)
+        checks.nonnegative("hand.feed_forward", self.feed_forward)
+        for name in ("kp", "kd", "ramp_time", "damping", "thumb_friction", "perturbation_time"):
+            checks.nonnegative(f"hand.{name}", getattr(self, name))
+        checks.in_open_interval("hand.tilt", self.tilt, -80.0, 80.0)
+        checks.finite("hand.perturbation_force", self.perturbation_force)
+        checks.in_open_interval("hand.perturbation_position", self.perturbation_position, 0.0, 1.0)
+        for name in ("dt", "max_time", "equilibrium_speed", "equilibrium_force", "thumb_tip"):
+            checks.positive(f"hand.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class DeckConfig:
+    """[deck] The cards and how they are released.
+
+    n_cards (4); faces (["AS", "2D", "3C", "4H"], repeated through a full deck when more
+    cards are asked for): rank and suit of each card from the front.
+    spacing (m, 5e-4): the cards in the hand are copies of the bent front card shifted
+    back by this much (their normal gap must exceed the contact thickness).
+    release_interval (s, 0.05): a card leaves at the earliest this long after the one in
+    front of it, once that one has left the hand and it is itself in equilibrium.
+    stack ("card"): what is behind a card, the next card of the deck simulated with
+    card-card contact. The card behind the last one is the rest of the deck, held still
+    in the hand: last_stack ("frozen") is that deck as a frozen curve, the last card's
+    phase-I shape shifted by ``spacing`` and fitted by a polynomial of stack_degree (6)
+    in the hand frame (the paper fits a quadratic, degree 2); "none" leaves nothing behind.
+    stack "frozen" makes every card's stack such a frozen curve (the paper's model).
+    contact_thickness (m, 0.0 = the card thickness): distance kept between the mid-lines
+    of two cards in contact; stack_offset (m, 0.0 = contact_thickness) for frozen stacks.
+    card_friction (-, 0.3): Coulomb coefficient between cards (and frozen stacks).
+    """
+
+    n_cards: int = 4
+    faces: tuple[str, ...] = ("AS", "2D", "3C", "4H")
+    spacing: float = 5e-4
+    release_interval: float = 0.05
+    stack: str = "card"
+    last_stack: str = "frozen"
+    stack_degree: int = 6
+    contact_thickness: float = 0.0
+    stack_offset: float = 0.0
+    card_friction: float = 0.3
+
+    def validate(self) -> None:
+        checks.integer_at_least("deck.n_cards", self.n_cards, 1)
+        if not self.faces:
+            raise ValueError("deck.faces must name at least one card face, got []")
+        for face in self.faces:
+            if not isinstance(face, str) or face[:-1] not in RANKS or face[-1:] not in SUITS:
+                raise ValueError(f"deck.faces entries must be a rank {RANKS} followed by a suit "
+                                 f"{SUITS}, e.g. 'AS', got {face!r}")
+        checks.positive("deck.spacing", self.spacing)
+        checks.nonnegative("deck.release_interval", self.release_interval)
+        checks.choice("deck.stack", self.stack, ("card", "frozen"))
+        checks.choice("deck.last_stack", self.last_stack, ("frozen", "none"))
+        checks.integer_at_least("deck.stack_degree", self.stack_degree, 1)
+        checks.nonnegative("deck.contact_thickness", self.contact_thickness)
+        checks.nonnegative("deck.stack_offset", self.stack_offset)
+        checks.nonnegative("deck.card_friction", self.card_friction)
+
+    def face(self, i: int) -> str:
+        """Face of card ``i`` from the front: the listed faces, then the rest of a deck."""
+        if i < len(self.faces):
+            return self.faces[i]
+        rest = [r + s for s in SUITS for r in RANKS if r + s not in self.faces]
+        return rest[(i - len(self.faces)) % len(rest)] if rest else self.faces[i % len(self.faces)]
+
+
+@dataclass(frozen=True)
+class ReleaseConfig:
+    """[release] Phase II, from the hand letting go until the card leaves thumb and stack.
+
+    dt (s, 1e-4); damping (1/s, 0.0); leave_time (s, 1e-3): the card has left once no
+    node touched the thumb or its stack for this long.
+    """
+
+    dt: float = 1e-4
+    damping: float = 0.0
+    leave_time: float = 1e-3
+
+    def validate(self) -> None:
+        checks.positive("release.dt", self.dt)
+        checks.nonnegative("release.damping", self.damping)
+        checks.positive("release.leave_time", self.leave_time)
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """[flight] Phase III: flight, landing, sliding, rest.
+
+    dt (s, 1e-3): the step in flight; close to another card the step shrinks so no node
+    moves more than half a contact thickness in one step.
+    gravity (m/s^2, 9.81); air_density (kg/m^3, 1.2); drag_coefficient (-, 1.0):
+    node-local quadratic drag -1/2 rho C_d A_i |v| v with A_i the node's share of the
+    card face (an orientation-averaged flat plate, C_d ~1.2 broadside, ~0 edgewise).
+    damping (1/s, 0.0): mass-proportional damping of released cards.
+    ground_height (m, -0.3): floor level (the thumb is at 0).
+    ground_friction (-, 0.5): Coulomb coefficient of the paper's wooden floor.
+    rest_speed (m/s, 1e-3) for rest_time (s, 0.05): a card touching the floor or a card
+    with every node slower than this for that long is at rest.
+    max_time (s, 6.0): the run stops there even if cards still move.
+    """
+
+    dt: float = 1e-3
+    gravity: float = 9.81
+    air_density: float = 1.2
+    drag_coefficient: float = 1.0
+    damping: float = 0.0
+    ground_height: float = -0.3
+    ground_friction: float = 0.5
+    rest_speed: float = 1e-3
+    rest_time: float = 0.05
+    max_time: float = 6.0
+
+    def validate(self) -> None:
+        for name in ("dt", "rest_speed", "rest_time", "max_time"):
+            checks.positive(f"flight.{name}", getattr(self, name))
+        for name in ("gravity", "air_density", "drag_coefficient", "damping", "ground_friction"):
+            checks.nonnegative(f"flight.{name}", getattr(self, name))
+        checks.finite("flight.ground_height", self.ground_height)
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """[output] frame_interval (s, 1/60): time between VTK frames (and animation frames);
+    render (true): write the animation; video ("gif" or "mp4", which needs the 'video'
+    extra); fps (30); window ([800, 500] pixels); progress (true): a progress bar."""
+
+    frame_interval: float = 1.0 / 60.0
+    render: bool = True
+    video: str = "gif"
+    fps: int = 30
+    window: tuple[int, int] = (800, 500)
+    progress: bool = True
+
+    def validate(self) -> None:
+        checks.positive("output.frame_interval", self.frame_interval)
+        checks.choice("output.video", self.video, ("gif", "mp4"))
+        checks.integer_at_least("output.fps", self.fps, 1)
+        if len(self.window) != 2:
+            raise ValueError(f"output.window must be [width, height] in pixels, got {self.window!r}")
+        for w in self.window:
+            checks.integer_at_least("output.window", w, 16)
+
+
+_SECTIONS = {"card": CardConfig, "model": ModelConfig, "hand": HandConfig, "deck": DeckConfig,
+             "release": ReleaseConfig, "flight": FlightConfig, "output": OutputConfig}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A card spring scene. Build with :func:`load_scene` or ``Scene()`` (the default) and
+    change with :meth:`replace`, e.g. ``scene.replace(deck={"n_cards": 52})``."""
+
+    name: str = "default"
+    card: CardConfig = field(default_factory=CardConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    hand: HandConfig = field(default_factory=HandConfig)
+    deck: DeckConfig = field(default_factory=DeckConfig)
+    release: ReleaseConfig = field(default_factory=ReleaseConfig)
+    flight: FlightConfig = field(default_factory=FlightConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    source: str = "<defaults>"
+
+    def __post_init__(self) -> None:
+        for section in _SECTIONS:
+            getattr(self, section).validate()
+
+    def replace(self, **sections: dict[str, Any]) -> "Scene":
+        """A copy with some values of some sections changed (unknown keys are errors)."""
+        changes: dict[str, Any] = {}
+        for section, values in sections.items():
+            if section == "name":
+                changes["name"] = values
+                continue
+            if section not in _SECTIONS:
+                raise SceneError(f"unknown scene section {section!r}; allowed: {', '.join(_SECTIONS)}")
+            cls = _SECTIONS[section]
+            known = {f.name for f in fields(cls)}
+            for key in values:
+                if key not in known:
+                    raise SceneError(f"unknown key {section}.{key}; allowed: {', '.join(sorted(known))}")
+            changes[section] = dataclasses.replace(getattr(self, section), **values)
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter, by section (what the run used, for the summary)."""
+        out: dict[str, Any] = {"name": self.name}
+        for section in _SECTIONS:
+            out[section] = {k: (list(v) if isinstance(v, tuple) else v)
+                            for k, v in dataclasses.asdict(getattr(self, section)).items()}
+        return out
+
+
+def builtin_scenes() -> list[str]:
+    """Names of the scenes shipped with the package."""
+    return sorted(p.name[:-5] for p in resources.files("debspring.scenes").iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def load_scene(source: str | Path = "default") -> Scene:
+    """Read a scene from a TOML file path or a built-in scene name ("default", "paper").
+
+    Raises
+    ------
+    SceneError
+        For malformed TOML, an unknown section or key, or a bad value: naming the key,
+        the file and the line.
+    FileNotFoundError
+        When the file does not exist and is no built-in name.
+    """
+    path = Path(source)
+    if not path.suffix and str(source) in builtin_scenes():
+        res = resources.files("debspring.scenes").joinpath(f"{source}.toml")
+        text, name = res.read_text(encoding="utf-8"), f"{source}.toml (built-in)"
+    else:
+        if not path.is_file():
+            raise FileNotFoundError(f"scene file {str(path)!r} not found; built-in scenes: "
+                                    f"{', '.join(builtin_scenes())}")
+        text, name = path.read_text(encoding="utf-8"), str(path)
+    return parse_scene(text, name)
+
+
+def parse_scene(text: str, filename: str = "<string>") -> Scene:
+    """A scene from TOML ``text``; ``filename`` is used in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{filename}: malformed TOML: {exc}") from None
+    lines = _key_lines(text)
+    kwargs: dict[str, Any] = {"source": filename}
+    for section, values in data.items():
+        where = f"{filename}, line {lines.get((section, None), '?')}"
+        if section == "name":
+            if not isinstance(values, str):
+                raise SceneError(f"name must be a string, got {values!r} ({where})")
+            kwargs["name"] = values
+            continue
+        if section not in _SECTIONS or not isinstance(values, dict):
+            raise SceneError(f"unknown scene section or key {section!r} ({where}); allowed: "
+                             f"name, {', '.join(_SECTIONS)}")
+        kwargs[section] = _build(_SECTIONS[section], section, values, filename, lines)
+    kwargs.setdefault("name", Path(filename.split(" ")[0]).stem)
+    try:
+        return Scene(**kwargs)
+    except ValueError as exc:  # a check across one section: locate its first key
+        key = _named_key(str(exc))
+        where = f"{filename}, line {lines.get(key, '?')}" if key else filename
+        raise SceneError(f"{exc} ({where})") from None
+
+
+def _build(cls, section: str, values: dict[str, Any], filename: str, lines) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    clean: dict[str, Any] = {}
+    for key, value in values.items():
+        where = f"{filename}, line {lines.get((section, key), '?')}"
+        if key not in known:
+            raise SceneError(f"unknown key {section}.{key} ({where}); allowed in [{section}]: "
+                             f"{', '.join(sorted(known))}")
+        default = getattr(cls(), key)
+        clean[key] = _coerce(f"{section}.{key}", value, default, where)
+    try:
+        obj = cls(**clean)
+        obj.validate()
+    except ValueError as exc:
+        key = _named_key(str(exc))
+        line = lines.get(key, lines.get((section, None), "?")) if key else "?"
+        raise SceneError(f"{exc} ({filename}, line {line})") from None
+    return obj
+
+
+def _coerce(name: str, value: Any, default: Any, where: str) -> Any:
+    """The TOML value as the type of the default (int -> float allowed)."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SceneError(f"{name} must be true or false, got {value!r} ({where})")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SceneError(f"{name} must be a number, got {value!r} ({where})")
+        return float(value)
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{name} must be an integer, got {value!r} ({where})")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise SceneError(f"{name} must be a string, got {value!r} ({where})")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, list):
+            raise SceneError(f"{name} must be a list, got {value!r} ({where})")
+        return tuple(value)
+    return value  # pragma: no cover
+
+
+_KEY = re.compile(r"^\s*([A-Za-z0-9_\-]+|\"[^\"]*\")\s*=")
+_TABLE = re.compile(r"^\s*\[\s*([A-Za-z0-9_\-\.]+)\s*\]")
+
+
+def _key_lines(text: str) -> dict[tuple[str, str | None], int]:
+    """Line numbers (1-based) of every [table] and key = in a TOML text."""
+    out: dict[tuple[str, str | None], int] = {}
+    table: str | None = None
+    for i, line in enumerate(text.splitlines(), start=1):
+        m = _TABLE.match(line)
+        if m:
+            table = m.group(1)
+            out.setdefault((table, None), i)
+            continue
+        m = _KEY.match(line)
+        if m:
+            key = m.group(1).strip('"')
+            if table is None:
+                out.setdefault((key, None), i)
+            else:
+                out.setdefault((table, key), i)
+    return out
+
+
+def _named_key(message: str) -> tuple[str, str] | None:
+    """(section, key) of the first 'section.key' a check message names."""
+    m = re.search(r"\b(card|model|hand|deck|release|flight|output)\.([a-z_]+)", message)
+    return (m.group(1), m.group(2)) if m else None

@@ -1,0 +1,1014 @@
+"""The card spring: bending in the hand, release against the stack, flight and landing.
+
+Phases (paper sec. 2.2), for a deck of ``deck.n_cards`` identical cards:
+
+I.   Bending. The fingers pin the top node, the thumb holds the bottom node on a roller
+     along the card axis and pushes with a PD law on the end-to-end distance
+     (:mod:`debspring.hand`); a short transverse pulse picks the bow. The phase ends when
+     every node is slower than ``hand.equilibrium_speed`` and the out-of-balance force is
+     below ``hand.equilibrium_force``. The deck is bent as one: every card takes the front
+     card's equilibrium, shifted back by ``deck.spacing``.
+II.  Release. The hand lets go of the front card; it straightens against the card behind
+     it (simulated, with card-card contact; the card behind the last one is the rest of the
+     deck, frozen) and slides along the thumb until it has touched neither for
+     ``release.leave_time``.
+III. Flight and landing: gravity, quadratic air drag, the floor with Coulomb friction,
+     other cards; a card rests once every node stays slower than ``flight.rest_speed``.
+     The next card is released when the one in front has left the hand, it is itself in
+     equilibrium again and ``deck.release_interval`` has passed.
+
+Cards interact through node-to-segment contact (:mod:`debspring.contact`), one way: of
+each pair, the moving card (or, when both move or both rest, the later card of the deck,
+which lands on the earlier ones) has its nodes held out of the other card, which is a
+moving obstacle at its latest position and does not feel the reaction. A card held in the
+hand therefore stays where the hand holds it (the deck and the palm behind it carry the
+push), and a card at rest on the floor stays put when another lands on it. Passing the
+reaction back (block Gauss-Seidel) diverges when the node that pushes is heavier than the
+segment it pushes, as it is between two cards; a two-way coupling needs a joint solve.
+
+Energy budget. Per card and step the work of every force is summed with the scheme's own
+quadrature (midpoint: h F(q_mid, v_mid) . v_mid, which is exact for the discrete-gradient
+integrator), and compared with the state energies: kinetic + elastic + gravitational =
+initial + hand work - (damping + drag + friction + contact) dissipation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .beam import DiscreteBeam
+from .card import Card
+from .constraints import Constraints
+from .contact import (ContactSet, HalfPlane, Obstacle, Polyline, PolynomialCurve,
+                      closest_on_polyline, impact_reset, tangent_of)
+from .errors import ConvergenceError
+from .forces import Gravity, NodeForce, PointForce, ViscousDamping
+from .hand import PDHand, elastica_load
+from .damping import dashpot_force, make_damped_integrator
+from .scene import Scene, load_scene
+from .statics import buckle
+from .system import State, System
+
+Array = NDArray[np.float64]
+
+#: Phases of a card.
+HELD, RELEASE, FLIGHT, REST = "held", "release", "flight", "rest"
+PHASE_NUMBER = {HELD: 1, RELEASE: 2, FLIGHT: 3, REST: 3}
+#: How often a step that Newton cannot solve is split in two.
+MAX_HALVINGS = 6
+#: Depth of the thumb's contact surface, m: a node further below it has passed the thumb.
+THUMB_DEPTH = 5e-3
+
+
+class SpringError(RuntimeError):
+    """The run failed mid-way: ``time`` (s) and ``phase`` say where; what was computed up to
+    there is in ``partial`` (a :class:`SpringResult`)."""
+
+    def __init__(self, message: str, time: float, phase: str, partial: "SpringResult | None" = None):
+        super().__init__(f"{message} (at t = {time:.6g} s, {phase})")
+        self.time = time
+        self.phase = phase
+        self.partial = partial
+
+
+# ----------------------------------------------------------------------------------------
+# forces
+
+
+@dataclass(frozen=True)
+class QuadraticDrag:
+    """Node-local air drag F_i = -c_i |v_i| v_i with c_i = 1/2 rho C_d A_i (kg/m), A_i the
+    node's share of the card face (m^2); Jacobian -c_i (|v| I + v v^T / |v|) (N s/m)."""
+
+    coefficients: Array
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        speed = np.linalg.norm(velocities, axis=1)
+        c = self.coefficients
+        force = -(c * speed)[:, None] * velocities
+        safe = np.where(speed > 0, speed, 1.0)
+        outer = velocities[:, :, None] * velocities[:, None, :] / safe[:, None, None]
+        dv = -c[:, None, None] * (speed[:, None, None] * np.eye(2) + outer)
+        return NodeForce(force, None, dv)
+
+
+@dataclass(frozen=True)
+class ConstantForce:
+    """A given force on each node (N, 2) in N, constant over a step (what a card's contacts
+    push back on the cards they touch)."""
+
+    force: Array
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        return NodeForce(self.force)
+
+
+def _pulse(force: Array, duration: float):
+    """A sin^2 pulse of peak ``force`` (N) lasting ``duration`` (s): smooth, so it does not
+    ring the axial modes."""
+    def value(t: float) -> Array:
+        if duration <= 0.0 or not 0.0 <= t < duration:
+            return np.zeros(2)
+        return force * math.sin(math.pi * t / duration) ** 2
+    return value
+
+
+# ----------------------------------------------------------------------------------------
+# energy budget
+
+
+@dataclass
+class Budget:
+    """Energy budget of one card, J. ``hand`` is the work the hand did on the card (the
+    input); the dissipation entries are energy removed (positive) by each mechanism;
+    ``numerical`` is what implicit Euler itself removes after the card has landed."""
+
+    initial: float = 0.0
+    hand: float = 0.0
+    damping: float = 0.0
+    drag: float = 0.0
+    friction: float = 0.0
+    contact: float = 0.0
+    numerical: float = 0.0
+    kinetic: float = 0.0
+    elastic: float = 0.0
+    gravitational: float = 0.0
+
+    @property
+    def total(self) -> float:
+        """Kinetic + elastic + gravitational energy now, J."""
+        return self.kinetic + self.elastic + self.gravitational
+
+    @property
+    def dissipated(self) -> float:
+        return self.damping + self.drag + self.friction + self.contact + self.numerical
+
+    @property
+    def residual(self) -> float:
+        """total - initial - hand + dissipated, J: zero for a closed budget."""
+        return self.total - self.initial - self.hand + self.dissipated
+
+    def as_dict(self) -> dict[str, float]:
+        return {"initial": self.initial, "hand_work": self.hand, "kinetic": self.kinetic,
+                "elastic": self.elastic, "gravitational": self.gravitational,
+                "damping": self.damping, "drag": self.drag, "friction": self.friction,
+                "contact": self.contact, "numerical": self.numerical, "residual": self.residual}
+
+    def copy(self) -> "Budget":
+        return Budget(**{k: getattr(self, k) for k in self.__dataclass_fields__})
+
+
+# ----------------------------------------------------------------------------------------
+# results
+
+
+@dataclass(frozen=True)
+class PhaseOne:
+    """Phase I of the front card: end-to-end distance d(t) of the PD hand and of the
+    uncontrolled (constant push) hand, m; the times they settle, s (None: not within the
+    simulated time); the target d*, m; the final relative error of d."""
+
+    times: Array
+    distance: Array
+    settle_time: float
+    error: float
+    target: float
+    feed_forward: float
+    uncontrolled_times: Array | None = None
+    uncontrolled_distance: Array | None = None
+    uncontrolled_settle_time: float | None = None
+
+
+@dataclass
+class CardSummary:
+    """What happened to one card (SI units; None where it did not happen)."""
+
+    index: int
+    face: str
+    release_time: float | None = None
+    leave_time: float | None = None
+    ejection_speed: float | None = None
+    ejection_angle: float | None = None        # degrees from +x, counter-clockwise
+    first_ground_time: float | None = None
+    first_ground_x: float | None = None
+    rest_time: float | None = None
+    rest_center: tuple[float, float] | None = None
+    rest_angle: float | None = None            # chord angle, degrees
+    rest_speed: float | None = None
+    budget: Budget = field(default_factory=Budget)
+
+    def as_dict(self) -> dict[str, Any]:
+        out = {k: getattr(self, k) for k in (
+            "index", "face", "release_time", "leave_time", "ejection_speed", "ejection_angle",
+            "first_ground_time", "first_ground_x", "rest_time", "rest_center", "rest_angle",
+            "rest_speed")}
+        out["energy"] = self.budget.as_dict()
+        return out
+
+
+@dataclass
+class SpringResult:
+    """Everything a card spring run produced.
+
+    Attributes
+    ----------
+    scene : the Scene that ran.
+    times : (T,) frame times, s; positions : (T, C, N, 2) node positions of the C cards, m;
+    phases : (T, C) phase numbers 1-3 (0: at rest).
+    cards : per-card :class:`CardSummary`.
+    phase_one : the bending phase (figure 1 data).
+    energy_times, energy : (E,) s and (E, 9) J per saved step of the deck's totals: kinetic,
+        elastic, gravitational, initial, hand, damping, drag, friction, contact.
+    max_ground_penetration, max_card_penetration : over all saved steps, m (>= 0).
+    status : "ok" or "failed"; message: why it failed; wall_time: s.
+    """
+
+    scene: Scene
+    times: Array
+    positions: Array
+    phases: Array
+    cards: list[CardSummary]
+    phase_one: PhaseOne
+    energy_times: Array
+    energy: Array
+    max_ground_penetration: float
+    max_card_penetration: float
+    steps: int = 0
+    status: str = "ok"
+    message: str = ""
+    wall_time: float = 0.0
+    unresolved_steps: int = 0
+
+    ENERGY_COLUMNS = ("kinetic", "elastic", "gravitational", "initial", "hand", "damping",
+                      "drag", "friction", "contact", "numerical")
+
+    @property
+    def input_work(self) -> float:
+        """Total work of the hand on the deck, J."""
+        return float(sum(c.budget.hand for c in self.cards))
+
+    @property
+    def energy_closure(self) -> float:
+        """|sum of budget residuals| / input work (-)."""
+        res = sum(c.budget.residual for c in self.cards)
+        return abs(res) / max(self.input_work, 1e-300)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary (per card and for the run)."""
+        return {
+            "scene": self.scene.name, "source": self.scene.source, "status": self.status,
+            "message": self.message, "wall_time_s": self.wall_time, "steps": self.steps,
+            "simulated_time_s": float(self.times[-1]) if len(self.times) else 0.0,
+            "max_ground_penetration_m": self.max_ground_penetration,
+            "max_card_penetration_m": self.max_card_penetration,
+            "unresolved_steps": self.unresolved_steps,
+            "input_work_J": self.input_work, "energy_closure": self.energy_closure,
+            "phase_one": {
+                "target_end_to_end_m": self.phase_one.target,
+                "feed_forward_N": self.phase_one.feed_forward,
+                "settle_time_s": self.phase_one.settle_time,
+                "end_to_end_error": self.phase_one.error,
+                "uncontrolled_settle_time_s": self.phase_one.uncontrolled_settle_time,
+            },
+            "cards": [c.as_dict() for c in self.cards],
+            "parameters": self.scene.to_dict(),
+        }
+
+
+# ----------------------------------------------------------------------------------------
+# one card in the simulation
+
+
+@dataclass
+class _Card:
+    index: int
+    beam: DiscreteBeam
+    state: State
+    phase: str
+    base: Constraints
+    hand: PDHand | None
+    damping: float
+    contacts: ContactSet
+    summary: CardSummary
+    stack_key: str | None
+    awake: bool = False
+    landed: bool = False
+    quiet_since: float | None = None      # release: no hand contact since; flight: slow since
+
+
+@dataclass
+class _Trial:
+    state: State
+    contacts: ContactSet
+    reaction: Array
+    v_start: Array
+    reset_normal: float
+    friction: dict[str, Any]
+    friction_force: dict[str, Array]
+    extra: tuple[Array, Array]
+    resolved: bool
+    impulse: Array
+    midpoint: bool = True
+
+
+class CardSpring:
+    """A card spring run of ``scene``; :meth:`run` returns the :class:`SpringResult`.
+
+    Parameters
+    ----------
+    scene : Scene
+    progress : bool or None
+        Show a tqdm progress bar (None: the scene's ``output.progress``).
+    frame_callback : callable, optional
+        Called with (time, positions (C, N, 2), phases) at every frame (VTK writing).
+    """
+
+    def __init__(self, scene: Scene, progress: bool | None = None, frame_callback=None) -> None:
+        self.scene = scene
+        self.card = scene.card.card()
+        self.thickness = scene.card.contact_thickness
+        self.contact_thickness = scene.deck.contact_thickness or self.thickness
+        self.stack_offset = scene.deck.stack_offset or self.contact_thickness
+        # no halving inside the integrator: the scene halves whole steps itself, so that the
+        # energy budget sees every (sub)step it takes
+        self.integrator = make_damped_integrator(scene.model.integrator, scene.model.axial_damping,
+                                                 max_halvings=0)
+        self.midpoint = scene.model.integrator == "energy-midpoint"
+        # on the ground: implicit Euler (L-stable, see the module docstring)
+        self.landing_integrator = make_damped_integrator(
+            scene.model.landing_integrator, scene.model.axial_damping, max_halvings=0)
+        self.progress = scene.output.progress if progress is None else progress
+        self.frame_callback = frame_callback
+        n = scene.model.n_nodes
+        self.beam = DiscreteBeam.uniform(self.card, n, curvature_measure=scene.model.curvature_measure)
+        tilt = math.radians(scene.hand.tilt)
+        self.axis = np.array([math.sin(tilt), math.cos(tilt)])     # bottom -> top
+        self.front = np.array([math.cos(tilt), -math.sin(tilt)])   # toward the front
+        self.target = scene.hand.end_to_end_ratio * self.card.length
+        self.fingers = self.target * self.axis                     # front card's top node
+        self.gravity = Gravity((0.0, -scene.flight.gravity))
+        ld = self.beam.voronoi_lengths * self.card.width
+        self.drag = QuadraticDrag(0.5 * scene.flight.air_density * scene.flight.drag_coefficient * ld)
+        self.ground = HalfPlane("ground", (0.0, scene.flight.ground_height), (0.0, 1.0),
+                                0.5 * self.thickness, scene.flight.ground_friction)
+        self.thumb = HalfPlane("thumb", (0.0, 0.0), self.axis, 0.0, scene.hand.thumb_friction,
+                               self.front, scene.hand.thumb_tip, THUMB_DEPTH)
+        # feed-forward: the elastica load plus half the card's weight along the axis (the
+        # fingers carry the other half), so the P term only corrects the discretisation
+        weight = self.card.mass * scene.flight.gravity * float(self.axis[1])
+        ff = scene.hand.feed_forward or (
+            elastica_load(self.card.EI, self.card.length, self.target) + 0.5 * weight)
+        self.feed_forward = ff
+        self.stats = {"steps": 0, "unresolved": 0, "pen_ground": 0.0, "pen_card": 0.0}
+
+    # -- set-up checks ------------------------------------------------------------------
+    def shift(self, k: int) -> Array:
+        """Offset of card k's hand position from the front card's, m."""
+        return -k * self.scene.deck.spacing * self.front
+
+    def bent_guess(self) -> Array:
+        """The static equilibrium at the target (statics.buckle) placed in the hand: used to
+        check a scene before anything runs."""
+        eq = buckle(self.card, self.scene.model.n_nodes, self.scene.hand.end_to_end_ratio,
+                    curvature_measure=self.scene.model.curvature_measure)
+        local = eq.positions     # node 0 at the origin, chord along +x, bow toward +y
+        return local[:, 0:1] * self.axis + local[:, 1:2] * self.front
+
+    def check(self) -> None:
+        """Reject impossible scenes before anything runs (ValueError naming the parameter)."""
+        sc = self.scene
+        straight = self.fingers + (self.beam.arclength - self.card.length)[:, None] * self.axis
+        bent = self.bent_guess()
+        floor = sc.flight.ground_height + 0.5 * self.thickness
+        for k in (0, sc.deck.n_cards - 1):
+            for shape, what in ((straight, "the straight card at the start of phase I"),
+                                (bent, "the bent card at the end of phase I")):
+                low = float(np.min((shape + self.shift(k))[:, 1]))
+                if low <= floor:
+                    raise ValueError(
+                        f"flight.ground_height = {sc.flight.ground_height:g} m: {what} (card {k}) "
+                        f"reaches down to y = {low:.4g} m, into the ground; the ground must lie below "
+                        f"{low - 0.5 * self.thickness:.4g} m")
+        if sc.deck.n_cards > 1 and sc.deck.stack == "card":
+            gap = self._gap(bent, bent + self.shift(1) - self.shift(0), self.contact_thickness)
+            if gap < 0:
+                raise ValueError(
+                    f"deck.spacing = {sc.deck.spacing:g} m: the stack (the next card) intersects the "
+                    f"card at the start (gap {gap:.3g} m with contact thickness "
+                    f"{self.contact_thickness:g} m); use a spacing of at least "
+                    f"{sc.deck.spacing - gap / 0.5:.3g} m")
+        if self._frozen_needed():
+            k = sc.deck.n_cards - 1 if sc.deck.stack == "card" else 0
+            stack = self._frozen_stack(bent, k)
+            g = float(np.min(stack.query(bent + self.shift(k)).gap))
+            if g < 0:
+                raise ValueError(
+                    f"deck.spacing = {sc.deck.spacing:g} m: the frozen stack intersects the card at the "
+                    f"start (gap {g:.3g} m); increase deck.spacing or deck.stack_degree, or lower "
+                    f"deck.stack_offset")
+
+    @staticmethod
+    def _gap(a: Array, b: Array, thickness: float) -> float:
+        return float(np.min(closest_on_polyline(a, b)[0])) - thickness
+
+    def _frozen_needed(self) -> bool:
+        d = self.scene.deck
+        return d.stack == "frozen" or d.last_stack == "frozen"
+
+    def _frozen_stack(self, shape: Array, k: int) -> PolynomialCurve:
+        """The frozen stack behind card k: the card's shape shifted back by one spacing,
+        fitted by a polynomial in the hand frame (the paper's stack, with exact closest
+        points)."""
+        d = self.scene.deck
+        behind = shape + self.shift(k + 1)
+        return PolynomialCurve.fit("stack", behind, self.shift(k + 1), self.axis, self.front,
+                                   d.stack_degree, self.stack_offset, d.card_friction)
+
+    # -- phase I --------------------------------------------------------------------------
+    def _hand(self, kp: float, kd: float, k: int = 0) -> PDHand:
+        h = self.scene.hand
+        return PDHand(0, tuple(self.fingers + self.shift(k)), tuple(self.axis), self.target,
+                      self.feed_forward, kp, kd, h.ramp_time)
+
+    def _hand_constraints(self) -> Constraints:
+        n = self.beam.n_nodes
+        return Constraints(n).fix(n - 1).slide(0, self.front)
+
+    def _held_forces(self, hand: PDHand | None, damping: float, extra=()) -> list:
+        forces = [self.gravity, ViscousDamping(damping), self.drag]
+        if hand is not None:
+            forces.append(hand)
+        return forces + list(extra)
+
+    def bend(self, kp: float, kd: float, duration: float | None = None,
+             stop_when_settled: bool = True) -> tuple[State, Array, Array, float | None, Budget]:
+        """Phase I of the front card with gains (kp, kd): returns the final state, d(t) (times
+        and distances), the settle time (None if not settled) and the card's budget."""
+        h = self.scene.hand
+        n = self.beam.n_nodes
+        hand = self._hand(kp, kd)
+        node = int(round(h.perturbation_position * (n - 1)))
+        pert = PointForce(node, _pulse(h.perturbation_force * self.front, h.perturbation_time))
+        forces = self._held_forces(hand, h.damping, [pert])
+        system = System(self.beam, forces)
+        cons = self._hand_constraints()
+        q = self.fingers + (self.beam.arclength - self.card.length)[:, None] * self.axis
+        state = State(0.0, q, np.zeros_like(q))
+        budget = Budget()
+        self._energies(budget, state)
+        budget.initial = budget.total
+        times, dist = [0.0], [hand.distance(q)]
+        settle = None
+        limit = h.max_time if duration is None else duration
+        steps = int(math.ceil(limit / h.dt - 1e-9))
+        settle_start = max(h.perturbation_time, h.ramp_time)
+        self._partial_bend = (np.array(times), np.array(dist))
+        for _ in range(steps):
+            state = self._held_step(system, state, h.dt, cons, budget, (hand, pert))
+            times.append(state.t)
+            dist.append(hand.distance(state.positions))
+            self._partial_bend = (np.array(times), np.array(dist))
+            ok = (state.t >= settle_start and abs(dist[-1] - self.target) <= 0.01 * self.target
+                  and self._in_equilibrium(system, state, cons))
+            if ok and settle is None:
+                settle = state.t
+                if stop_when_settled:
+                    break
+            elif not ok:
+                settle = None
+        return state, np.array(times), np.array(dist), settle, budget
+
+    def _held_step(self, system: System, state: State, dt: float, cons: Constraints,
+                   budget: Budget, hand_forces, depth: int = 0) -> State:
+        """One accounted step of a card in the hand, halved where Newton fails."""
+        try:
+            step = self.integrator.advance(system, state, dt, cons)
+        except ConvergenceError:
+            if depth >= MAX_HALVINGS:
+                raise
+            mid = self._held_step(system, state, 0.5 * dt, cons, budget, hand_forces, depth + 1)
+            return self._held_step(system, mid, 0.5 * dt, cons, budget, hand_forces, depth + 1)
+        self._account(budget, system, state, step.state, state.velocities, step.reaction, dt,
+                      hand_forces=hand_forces)
+        self.stats["steps"] += 1
+        return step.state
+
+    def _in_equilibrium(self, system: System, state: State, cons: Constraints) -> bool:
+        h = self.scene.hand
+        if float(np.max(np.linalg.norm(state.velocities, axis=1))) > h.equilibrium_speed:
+            return False
+        ext = system.external(state.t, state.positions, state.velocities).force
+        f = ext - self.beam.evaluate(state.positions, False).gradient.reshape(-1, 2)
+        free = np.einsum("nab,nb->na", cons.projector, f)
+        return float(np.max(np.abs(free))) <= h.equilibrium_force
+
+    # -- energy accounting -------------------------------------------------------------------
+    def _energies(self, budget: Budget, state: State) -> None:
+        m = self.beam.masses
+        budget.kinetic = 0.5 * float(np.einsum("n,na,na->", m, state.velocities, state.velocities))
+        budget.elastic = self.beam.energy(state.positions)
+        budget.gravitational = self.scene.flight.gravity * float(
+            m @ (state.positions[:, 1] - self.scene.flight.ground_height))
+
+    def _eval_point(self, s0: State, s1: State, v_start: Array,
+                    midpoint: bool | None = None) -> tuple[float, Array, Array]:
+        if self.midpoint if midpoint is None else midpoint:
+            return (0.5 * (s0.t + s1.t), 0.5 * (s0.positions + s1.positions),
+                    0.5 * (v_start + s1.velocities))
+        return s1.t, s1.positions, s1.velocities
+
+    def _account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
+                 reaction: Array, dt: float, hand_forces=(), contacts=None, trial=None,
+                 midpoint: bool | None = None) -> None:
+        """Add the step's work of every force to ``budget`` and refresh its energies."""
+        midpoint = self.midpoint if midpoint is None else midpoint
+        t, q, v = self._eval_point(s0, s1, v_start, midpoint)
+        m = system.masses
+        if not midpoint:
+            # implicit Euler's own dissipation, from its discrete energy identity:
+            # dKE + dU = h F(q1, v1) . v1 - 1/2 m |v1 - v0|^2 - (grad U(q1) . dq - dU)
+            dq = s1.positions - s0.positions
+            dv = s1.velocities - v_start
+            grad = self.beam.evaluate(s1.positions, False).gradient
+            du = self.beam.energy(s1.positions) - self.beam.energy(s0.positions)
+            budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + \
+                float(grad @ dq.ravel()) - du
+
+        def work(force: Array) -> float:
+            return dt * float(np.einsum("na,na->", force, v))
+
+        for f in hand_forces:
+            budget.hand += work(f.evaluate(t, q, v, m).force)
+        budget.drag -= work(self.drag.evaluate(t, q, v, m).force)
+        for f in system.forces:
+            if isinstance(f, ViscousDamping):
+                budget.damping -= work(f.evaluate(t, q, v, m).force)
+        if self.scene.model.axial_damping > 0.0:
+            budget.damping -= work(dashpot_force(self.beam, q, v, self.scene.model.axial_damping))
+        if trial is None:
+            budget.hand += work(reaction)      # the fingers and the roller (no work when held)
+        else:
+            self._account_contacts(budget, trial, reaction, dt, v, work)
+        self._energies(budget, s1)
+
+    def _account_contacts(self, budget: Budget, trial: _Trial, reaction: Array, dt: float,
+                          v: Array, work) -> None:
+        parts = trial.contacts.split_reaction(reaction)
+        held = np.zeros(len(v), bool)
+        for key, st in trial.contacts.states.items():
+            act = st.active
+            held |= act
+            n = st.normal
+            t = tangent_of(n)
+            rn, rt = parts[key]
+            budget.contact -= dt * float(np.sum(rn[act] * np.einsum("na,na->n", n, v)[act]))
+            budget.friction -= dt * float(np.sum(rt[act] * np.einsum("na,na->n", t, v)[act]))
+        for f in trial.friction_force.values():
+            budget.friction -= work(f)
+        en, et = trial.extra
+        budget.contact -= work(en)
+        budget.friction -= work(et)
+        # base constraints (fingers and roller of a held card): their reaction on nodes
+        # without contacts; the hand does no work through them
+        budget.hand += work(np.where(held[:, None], 0.0, reaction))
+        budget.contact -= trial.reset_normal
+
+    # -- phases II and III ---------------------------------------------------------------------
+    def _obstacles(self, c: _Card, cards: list[_Card], latest: dict[int, State],
+                   frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
+        obs: dict[str, Obstacle] = {"ground": self.ground, "thumb": self.thumb}
+        if c.index in frozen:
+            obs["stack"] = frozen[c.index]
+        q = latest[c.index].positions
+        lo, hi = q.min(axis=0), q.max(axis=0)
+        margin = 2.0 * self.contact_thickness + self._reach(c, latest)
+        for o in cards:
+            if o.index == c.index or self._contact_owner(c, o) is not c:
+                continue
+            s = latest[o.index]
+            olo, ohi = s.positions.min(axis=0), s.positions.max(axis=0)
+            if np.all(olo <= hi + margin) and np.all(lo - margin <= ohi):
+                obs[f"card{o.index}"] = Polyline(f"card{o.index}", o.index, s.positions,
+                                                 s.velocities, self.contact_thickness,
+                                                 self.scene.deck.card_friction)
+        return obs
+
+    @staticmethod
+    def _contact_owner(a: _Card, b: _Card) -> _Card:
+        """The card whose nodes carry the contact constraint between ``a`` and ``b``; the
+        other feels the reaction as an external force. Counting one face-to-face contact
+        from both sides would feed each card's reaction back into the other. The owner is
+        the moving card when only one moves, else the later card of the deck (it lands on
+        the earlier ones)."""
+        still = (HELD, REST)
+        if (a.phase in still) != (b.phase in still):
+            return b if a.phase in still else a
+        return a if a.index > b.index else b
+
+    def _reach(self, c: _Card, latest: dict[int, State]) -> float:
+        return float(np.max(np.linalg.norm(latest[c.index].velocities, axis=1))) * self.dt_max
+
+    def _forces(self, c: _Card) -> list:
+        return self._held_forces(c.hand, c.damping)
+
+    def _step_card(self, c: _Card, dt: float, obstacles: dict[str, Obstacle],
+                   extra: tuple[Array, Array]) -> tuple[_Trial, System]:
+        """One step of card ``c`` with its active set and friction loads iterated to
+        consistency."""
+        s0 = c.state
+        contacts = c.contacts.copy()
+        contacts.drop([k for k in contacts.states if k not in obstacles])
+        contacts.prepare(obstacles, s0.positions, dt)
+        masses = self.beam.masses
+        resolved = False
+        contacts.begin_step()
+        for _ in range(12):
+            cons = contacts.constraints(c.base)
+            v_start, de_n = impact_reset(s0.velocities, contacts, masses, obstacles)
+            midpoint = self.midpoint and not c.landed
+            integ = self.integrator if midpoint else self.landing_integrator
+            friction = contacts.friction(obstacles, v_start if midpoint else None)
+            forces = self._forces(c) + list(friction.values()) + [ConstantForce(extra[0] + extra[1])]
+            system = System(self.beam, forces)
+            start = State(s0.t, s0.positions, v_start)
+            step = integ.advance(system, start, dt, cons)
+            s1 = step.state
+            impulse = masses[:, None] * (v_start - s0.velocities) / dt
+            # the slip speed of the friction law: the mean velocity over the step (the end
+            # velocity of a stiff mode alternates in sign under the midpoint rule)
+            v_mean = 0.5 * (v_start + s1.velocities) if midpoint else s1.velocities
+            upd = contacts.update(obstacles, s0.positions, v_start, s1.positions, s1.velocities,
+                                  step.reaction + impulse, dt, v_mean)
+            if not upd.changed and upd.friction_change < 5e-2:
+                resolved = True
+                break
+        t, q, v = self._eval_point(s0, s1, v_start, midpoint)
+        ff = {k: f.evaluate(t, q, v, masses).force for k, f in friction.items()}
+        trial = _Trial(s1, contacts, step.reaction, v_start, de_n, friction, ff, extra, resolved,
+                       impulse, midpoint)
+        return trial, system
+
+    def run(self) -> SpringResult:
+        """Run the scene; raises :class:`SpringError` (with the partial result) on failure."""
+        start_wall = time.perf_counter()
+        self.check()
+        sc = self.scene
+        self.dt_max = max(sc.hand.dt, sc.release.dt, sc.flight.dt)
+        h = sc.hand
+        # phase I, the PD hand and, for figure 1, the constant-push hand
+        state1, t1, d1, settle, budget1 = self.bend(h.kp, h.kd)
+        if settle is None:
+            raise SpringError(f"phase I did not reach equilibrium within hand.max_time = {h.max_time:g} s "
+                              f"(end-to-end {d1[-1]:.6g} m, target {self.target:.6g} m)",
+                              float(t1[-1]), "phase I (bending)")
+        un_t = un_d = None
+        un_settle = None
+        if h.kp > 0 or h.kd > 0:
+            window = min(h.max_time, max(3.0 * settle, 0.5))
+            try:
+                _, un_t, un_d, un_settle, _ = self.bend(0.0, 0.0, duration=window)
+            except ConvergenceError:   # the constant push can fold the card: it never settles
+                un_t, un_d = self._partial_bend
+                un_settle = None
+        phase_one = PhaseOne(t1, d1, settle, abs(d1[-1] - self.target) / self.target, self.target,
+                             self.feed_forward, un_t, un_d, un_settle)
+        shape = state1.positions
+        t0 = state1.t
+        # the thumb surface passes through the bottom node where phase I left it
+        self.thumb = HalfPlane("thumb", shape[0], self.axis, 0.0, h.thumb_friction,
+                               self.front, h.thumb_tip, THUMB_DEPTH)
+        cards = []
+        frozen: dict[int, PolynomialCurve] = {}
+        n_cards = sc.deck.n_cards
+        for k in range(n_cards):
+            q = shape + self.shift(k)
+            st = State(t0, q.copy(), np.zeros_like(q))
+            b = budget1.copy()
+            b.gravitational += sc.flight.gravity * float(self.beam.masses @ q[:, 1]) - \
+                sc.flight.gravity * float(self.beam.masses @ shape[:, 1])
+            b.initial += b.gravitational - budget1.gravitational
+            summ = CardSummary(k, sc.deck.face(k), budget=b)
+            stack_key = f"card{k + 1}"
+            if sc.deck.stack == "frozen" or (k == n_cards - 1 and sc.deck.last_stack == "frozen"):
+                frozen[k] = self._frozen_stack(shape, k)
+                stack_key = "stack"
+            elif k == n_cards - 1:
+                stack_key = None
+            cards.append(_Card(k, self.beam, st, HELD, self._hand_constraints(), self._hand(h.kp, h.kd, k),
+                               h.damping, ContactSet(self.beam.n_nodes), summ, stack_key))
+        # the hands of the held cards keep pushing with the full (ramped-up) load
+        for c in cards:
+            c.hand = PDHand(c.hand.node, c.hand.top, c.hand.axis, c.hand.target, c.hand.feed_forward,
+                            c.hand.kp, c.hand.kd, 0.0)
+        result = self._loop(cards, frozen, phase_one, t0)
+        result.wall_time = time.perf_counter() - start_wall
+        return result
+
+    def _release(self, c: _Card, t: float) -> None:
+        c.phase = RELEASE
+        c.base = Constraints(self.beam.n_nodes)
+        c.hand = None
+        c.damping = self.scene.release.damping
+        c.summary.release_time = t
+        c.quiet_since = None
+        c.awake = True
+
+    def _loop(self, cards: list[_Card], frozen, phase_one: PhaseOne, t0: float) -> SpringResult:
+        sc = self.scene
+        frames_t, frames_q, frames_p = [], [], []
+        energy_t, energy = [], []
+        next_frame = t0
+        t = t0
+        t_end = t0 + sc.flight.max_time
+        self._release(cards[0], t)
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+            bar = tqdm(total=round(sc.flight.max_time, 3), unit="s sim", desc="card spring",
+                       bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+
+        def record(force: bool = False) -> None:
+            nonlocal next_frame
+            energy_t.append(t)
+            energy.append(self._deck_energy(cards))
+            self._penetration(cards)
+            if t + 1e-12 >= next_frame or force:
+                q = np.array([c.state.positions for c in cards])
+                ph = np.array([0 if c.phase == REST else PHASE_NUMBER[c.phase] for c in cards])
+                frames_t.append(t)
+                frames_q.append(q)
+                frames_p.append(ph)
+                if self.frame_callback is not None:
+                    self.frame_callback(t, q, ph, [c.summary.face for c in cards])
+                next_frame += sc.output.frame_interval
+
+        def partial(status: str, message: str) -> SpringResult:
+            return SpringResult(sc, np.array(frames_t), np.array(frames_q), np.array(frames_p),
+                                [c.summary for c in cards], phase_one, np.array(energy_t),
+                                np.array(energy), self.stats["pen_ground"], self.stats["pen_card"],
+                                self.stats["steps"], status, message,
+                                unresolved_steps=self.stats["unresolved"])
+
+        record(force=True)
+        try:
+            while t < t_end - 1e-12:
+                if all(c.phase == REST for c in cards):
+                    break
+                dt = self._dt(cards)
+                self._advance_world(cards, frozen, dt)
+                t = t + dt
+                for c in cards:
+                    c.state = State(t, c.state.positions, c.state.velocities, c.state.previous)
+                self._events(cards, t)
+                record()
+                if bar is not None:
+                    bar.n = round(t - t0, 3)
+                    bar.refresh()
+        except (ConvergenceError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            moving = [c for c in cards if c.phase in (RELEASE, FLIGHT)] or cards
+            phase = f"phase {PHASE_NUMBER[moving[0].phase]} of card {moving[0].index}"
+            res = partial("failed", str(exc))
+            raise SpringError(f"the run failed: {exc}", t, phase, res) from exc
+        finally:
+            if bar is not None:
+                bar.close()
+        if not frames_t or frames_t[-1] < t:
+            record(force=True)
+        return partial("ok", "")
+
+    def _dt(self, cards: list[_Card]) -> float:
+        sc = self.scene
+        if any(c.phase == RELEASE for c in cards):
+            return sc.release.dt
+        dt = sc.flight.dt
+        moving = [c for c in cards if c.phase == FLIGHT]
+        if any(c.phase == HELD and c.awake for c in cards):
+            dt = min(dt, sc.hand.dt)
+        if moving:
+            vmax = max(float(np.max(np.linalg.norm(c.state.velocities, axis=1))) for c in moving)
+            if self._near_cards(moving, cards):
+                dt = min(dt, 0.5 * self.contact_thickness / max(vmax, 1e-9))
+            dt = max(dt, 0.1 * sc.release.dt)
+        return dt
+
+    def _near_cards(self, moving: list[_Card], cards: list[_Card]) -> bool:
+        margin = 2.0 * self.contact_thickness + 0.01
+        for c in moving:
+            lo, hi = c.state.positions.min(axis=0), c.state.positions.max(axis=0)
+            for o in cards:
+                if o is c:
+                    continue
+                olo, ohi = o.state.positions.min(axis=0), o.state.positions.max(axis=0)
+                if np.all(olo <= hi + margin) and np.all(lo - margin <= ohi):
+                    return True
+        return False
+
+    def _advance_world(self, cards: list[_Card], frozen, dt: float, depth: int = 0) -> None:
+        """A world step of ``dt`` (s), split in halves while Newton fails."""
+        try:
+            self._world_step(cards, frozen, dt)
+        except ConvergenceError:
+            if depth >= MAX_HALVINGS:
+                raise
+            for _ in range(2):
+                self._advance_world(cards, frozen, 0.5 * dt, depth + 1)
+                for c in cards:
+                    c.state = State(c.state.t, c.state.positions, c.state.velocities)
+
+    def _world_step(self, cards: list[_Card], frozen, dt: float) -> None:
+        """Step every moving card once, in deck order, each against the others at their
+        latest positions (already stepped cards at their new ones)."""
+        moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
+        latest = {c.index: c.state for c in cards}
+        zero = (np.zeros((self.beam.n_nodes, 2)), np.zeros((self.beam.n_nodes, 2)))
+        results = []
+        for c in moving:
+            obs = self._obstacles(c, cards, latest, frozen)
+            trial, system = self._step_card(c, dt, obs, zero)
+            latest[c.index] = trial.state
+            results.append((c, trial, system))
+        for c, trial, system in results:
+            hand_forces = (c.hand,) if c.hand is not None else ()
+            self._account(c.summary.budget, system, c.state, trial.state, trial.v_start,
+                          trial.reaction, dt, hand_forces=hand_forces, trial=trial,
+                          midpoint=trial.midpoint)
+            c.state = trial.state
+            c.contacts = trial.contacts
+            if not trial.resolved:
+                self.stats["unresolved"] += 1
+        self.stats["steps"] += 1
+
+    def _worst_card_gap(self, cards: list[_Card], latest: dict[int, State], moving) -> float:
+        worst = np.inf
+        for i in moving:
+            q = latest[i].positions
+            lo, hi = q.min(axis=0), q.max(axis=0)
+            for o in cards:
+                if o.index == i:
+                    continue
+                p = latest[o.index].positions
+                if np.all(p.min(axis=0) <= hi + self.contact_thickness) and \
+                        np.all(lo - self.contact_thickness <= p.max(axis=0)):
+                    worst = min(worst, self._gap(q, p, self.contact_thickness))
+        return worst
+
+    def _penetration(self, cards: list[_Card]) -> None:
+        floor = self.scene.flight.ground_height + 0.5 * self.thickness
+        for c in cards:
+            pen = floor - float(np.min(c.state.positions[:, 1]))
+            self.stats["pen_ground"] = max(self.stats["pen_ground"], pen, 0.0)
+        latest = {c.index: c.state for c in cards}
+        gap = self._worst_card_gap(cards, latest, [c.index for c in cards if c.phase != HELD or c.awake])
+        if np.isfinite(gap):
+            self.stats["pen_card"] = max(self.stats["pen_card"], -gap, 0.0)
+
+    def _deck_energy(self, cards: list[_Card]) -> list[float]:
+        b = [c.summary.budget for c in cards]
+        return [sum(getattr(x, k) for x in b) for k in SpringResult.ENERGY_COLUMNS]
+
+    def _events(self, cards: list[_Card], t: float) -> None:
+        sc = self.scene
+        for c in cards:
+            s = c.summary
+            speed = np.linalg.norm(c.state.velocities, axis=1)
+            if c.phase == RELEASE:
+                keys = {"thumb"} | ({c.stack_key} if c.stack_key else set())
+                if c.contacts.any_active(keys):
+                    c.quiet_since = None
+                elif c.quiet_since is None:
+                    c.quiet_since = t
+                    vc = self.beam.masses @ c.state.velocities / self.beam.masses.sum()
+                    s.ejection_speed = float(np.linalg.norm(vc))
+                    s.ejection_angle = float(np.degrees(np.arctan2(vc[1], vc[0])))
+                    s.leave_time = t
+                elif t - c.quiet_since >= sc.release.leave_time - 1e-12:
+                    c.phase = FLIGHT
+                    c.damping = sc.flight.damping
+                    c.quiet_since = None
+            if c.phase in (RELEASE, FLIGHT) and s.first_ground_time is None:
+                g = c.contacts.states.get("ground")
+                if g is not None and g.active.any():
+                    c.landed = True
+                    s.first_ground_time = t
+                    s.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
+            if c.phase == FLIGHT:
+                touching = c.contacts.any_active()
+                if touching and float(speed.max()) < sc.flight.rest_speed:
+                    if c.quiet_since is None:
+                        c.quiet_since = t
+                    elif t - c.quiet_since >= sc.flight.rest_time - 1e-12:
+                        self._rest(c, t)
+                else:
+                    c.quiet_since = None
+            elif c.phase == HELD and c.awake:
+                system = System(self.beam, self._forces(c))
+                if self._in_equilibrium(system, c.state, c.base):
+                    c.awake = False
+                    c.state = State(c.state.t, c.state.positions, np.zeros_like(c.state.velocities))
+                    self._settle_energy(c, "damping")
+        # the next card goes once the one in front has left, it is in equilibrium and the
+        # release interval has passed
+        for k in range(1, len(cards)):
+            c, prev = cards[k], cards[k - 1]
+            if c.phase == HELD and prev.phase in (FLIGHT, REST) and not c.awake and \
+                    t >= prev.summary.release_time + sc.deck.release_interval - 1e-12:
+                self._release(c, t)
+                break
+
+    def _rest(self, c: _Card, t: float) -> None:
+        s = c.summary
+        c.phase = REST
+        c.awake = False
+        q = c.state.positions
+        s.rest_time = t
+        s.rest_speed = float(np.max(np.linalg.norm(c.state.velocities, axis=1)))
+        center = self.beam.masses @ q / self.beam.masses.sum()
+        s.rest_center = (float(center[0]), float(center[1]))
+        chord = q[-1] - q[0]
+        s.rest_angle = float(np.degrees(np.arctan2(chord[1], chord[0])))
+        c.state = State(c.state.t, q, np.zeros_like(q))
+        self._settle_energy(c, "contact")
+
+    def _settle_energy(self, c: _Card, mechanism: str) -> None:
+        """A card put to rest loses its last (tiny) kinetic energy to ``mechanism``."""
+        b = c.summary.budget
+        before = b.kinetic
+        self._energies(b, c.state)
+        setattr(b, mechanism, getattr(b, mechanism) + before - b.kinetic)
+
+
+def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = None,
+                progress: bool | None = None, render: bool | None = None) -> SpringResult:
+    """Run a card spring scene.
+
+    Parameters
+    ----------
+    scene : Scene, or a TOML path or built-in scene name ("default", "paper")
+    out : directory for summary.json, the VTK series cards.pvd, CSVs, figure 1 and the
+        animation (None: write nothing)
+    progress : show a progress bar (None: the scene's output.progress)
+    render : write the animation (None: the scene's output.render); needs ``out``
+
+    Returns
+    -------
+    SpringResult
+
+    Raises
+    ------
+    ValueError
+        For an impossible scene, before anything runs.
+    SpringError
+        When the run fails mid-way; what was written stays, summary.json says where.
+    """
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    if out is None:
+        return CardSpring(scene, progress).run()
+    from . import io
+    writer = io.FrameWriter(Path(out), scene)
+    sim = CardSpring(scene, progress, writer.write)
+    try:
+        result = sim.run()
+    except SpringError as exc:
+        writer.close()
+        if exc.partial is not None:
+            exc.partial.message = str(exc)
+            io.write_outputs(exc.partial, Path(out))
+        raise
+    writer.close()
+    io.write_outputs(result, Path(out))
+    if render if render is not None else scene.output.render:
+        from .render import render_animation
+        render_animation(result, Path(out))
+    return result
+
+
+def _bench(argv: list[str] | None = None) -> int:
+    """``python -m debspring.spring --bench [--cards 52]``: time a deck without output."""
+    ap = argparse.ArgumentParser(prog="python -m debspring.spring")
+    ap.add_argument("--bench", action="store_true", help="time the scene without writing files")
+    ap.add_argument("--cards", type=int, default=52, help="number of cards (default 52)")
+    ap.add_argument("scene", nargs="?", default="default")
+    args = ap.parse_args(argv)
+    scene = load_scene(args.scene).replace(deck={"n_cards": args.cards}, output={"render": False})
+    res = card_spring(scene, progress=True)
+    rest = sum(c.rest_time is not None for c in res.cards)
+    print(json.dumps({"cards": args.cards, "wall_time_s": res.wall_time, "steps": res.steps,
+                      "at_rest": rest, "energy_closure": res.energy_closure,
+                      "max_ground_penetration_m": res.max_ground_penetration,
+                      "max_card_penetration_m": res.max_card_penetration}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(_bench())

@@ -1,0 +1,73 @@
+"""Scene files: defaults in one place, errors naming the key, the file and the line."""
+
+import dataclasses
+
+import pytest
+
+from debspring.scene import Scene, SceneError, builtin_scenes, load_scene, parse_scene
+
+
+def test_builtin_default_scene_equals_the_documented_defaults():
+    scene = load_scene("default")
+    assert scene.to_dict() == Scene(name="default").to_dict()
+    assert {"default", "paper"} <= set(builtin_scenes())
+
+
+def test_paper_scene_is_the_round_rod():
+    p = load_scene("paper")
+    card = p.card.card()
+    r = 9.537e-4
+    # equivalent rectangle: same area and second moment as the rod
+    assert card.area == pytest.approx(3.141592653589793 * r**2, rel=1e-12)
+    assert card.second_moment == pytest.approx(3.141592653589793 * r**4 / 4, rel=1e-12)
+    assert (p.model.n_nodes, p.hand.kp, p.hand.kd, p.hand.feed_forward) == (50, 0.05, 0.01, 0.036)
+    assert p.deck.stack == "frozen" and p.deck.stack_degree == 2
+
+
+def test_unknown_key_names_key_file_and_line(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("[card]\nlength = 0.09\n\n[hand]\nkp = 1.0\nkpp = 2.0\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(f)
+    msg = str(e.value)
+    assert "hand.kpp" in msg and str(f) in msg and "line 6" in msg
+
+
+def test_unknown_section_is_an_error(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("[cards]\nlength = 0.09\n")
+    with pytest.raises(SceneError, match=r"cards.*line 1"):
+        load_scene(f)
+
+
+def test_malformed_toml_names_file_and_line(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[card]\nlength = = 3\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(f)
+    assert str(f) in str(e.value) and "line 2" in str(e.value)
+
+
+def test_bad_value_names_key_and_line(tmp_path):
+    f = tmp_path / "neg.toml"
+    f.write_text("[deck]\nn_cards = 2\n[card]\nwidth = 0.06\nthickness = -0.3e-3\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(f)
+    assert "card.thickness" in str(e.value) and "line 5" in str(e.value)
+    with pytest.raises(SceneError, match="must be a number"):
+        parse_scene('[flight]\ndt = "fast"\n', "x.toml")
+
+
+def test_replace_rejects_unknown_keys_and_validates():
+    s = Scene().replace(deck={"n_cards": 52})
+    assert s.deck.n_cards == 52 and s.deck.face(51) not in s.deck.faces[:4]
+    assert len({s.deck.face(i) for i in range(52)}) == 52
+    with pytest.raises(SceneError):
+        Scene().replace(deck={"cards": 3})
+    with pytest.raises(ValueError, match="hand.end_to_end_ratio"):
+        Scene().replace(hand={"end_to_end_ratio": 1.2})
+
+
+def test_missing_file_is_reported(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.toml"):
+        load_scene(tmp_path / "nope.toml")
