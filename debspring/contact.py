@@ -271,14 +271,9 @@ class PolynomialCurve(Obstacle):
         n_a, n_f = -slope / nrm, wh / nrm
         normal = n_a[:, None] * self.axis + n_f[:, None] * self.front
         point = self.origin + (wm + wh * s)[:, None] * self.axis + P.polyval(s, c)[:, None] * self.front
-        # signed distance: |x - c| on the side of the normal; beyond the ends of the curve
-        # the direction to the end point replaces the curve normal
-        rel = points - point
-        dist = np.linalg.norm(rel, axis=1)
-        side = np.where(np.einsum("ma,ma->m", rel, normal) >= 0.0, 1.0, -1.0)
-        signed = side * dist
-        away = dist > 1e-12
-        normal = np.where(away[:, None], side[:, None] * rel / np.where(away, dist, 1.0)[:, None], normal)
+        # signed distance along the curve normal at the closest point (beyond the ends of
+        # the curve: the normal of the end point, so the stack continues straight)
+        signed = np.einsum("ma,ma->m", points - point, normal)
         return Proximity(signed - self.offset, normal, point, np.ones(len(points), bool),
                          np.zeros_like(points))
 

@@ -1,0 +1,102 @@
+"""The card spring scene end to end on a small deck: contact, rest, energy, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from debspring import card_spring
+from debspring.errors import ConvergenceError
+from debspring.scene import Scene
+from debspring.spring import CardSpring, SpringError
+
+SMALL = dict(model={"n_nodes": 15}, output={"render": False, "progress": False})
+
+
+@pytest.fixture(scope="module")
+def deck():
+    """Two cards: the front one springs against the second, which springs against the
+    frozen rest of the deck; both land on the floor, the second near the first."""
+    return card_spring(Scene().replace(deck={"n_cards": 2}, **SMALL))
+
+
+def test_no_node_penetrates_ground_or_card(deck):
+    assert deck.status == "ok"
+    assert deck.max_ground_penetration <= 1e-5
+    assert deck.max_card_penetration <= 1e-5
+    # and independently from the saved frames: every node above the floor surface
+    floor = deck.scene.flight.ground_height + 0.5 * deck.scene.card.thickness
+    assert np.min(deck.positions[..., 1]) >= floor - 1e-5
+
+
+def test_every_card_leaves_the_hand_lands_and_rests(deck):
+    for c in deck.cards:
+        assert c.release_time is not None and c.leave_time > c.release_time
+        assert c.first_ground_time is not None and c.first_ground_time > c.leave_time
+        assert c.rest_time is not None and c.rest_speed < 1e-3
+        # it springs forward, out of the hand
+        assert c.ejection_speed > 0.5 and -60.0 < c.ejection_angle < 60.0
+        assert c.rest_center[0] > deck.scene.hand.thumb_tip
+    # at rest on the floor: the last frame is the rest state, all nodes slow
+    last = deck.positions[-1]
+    assert np.all(last[..., 1] < deck.scene.flight.ground_height + 0.01)
+
+
+def test_energy_budget_closes_to_one_percent(deck):
+    assert deck.energy_closure < 0.01
+    for c in deck.cards:
+        b = c.budget
+        assert abs(b.residual) < 0.01 * b.hand
+        # every mechanism removes energy, none adds much
+        for k in ("damping", "drag", "friction", "numerical"):
+            assert getattr(b, k) >= -1e-6 * b.hand, k
+    # the deck's time series: stored energy + dissipated = initial + input, every saved step
+    e = dict(zip(deck.ENERGY_COLUMNS, deck.energy.T))
+    lhs = e["kinetic"] + e["elastic"] + e["gravitational"] + e["damping"] + e["drag"] + \
+        e["friction"] + e["contact"] + e["numerical"]
+    np.testing.assert_allclose(lhs, e["initial"] + e["hand"], atol=0.01 * deck.input_work)
+
+
+def test_same_scene_same_rest_positions():
+    scene = Scene().replace(deck={"n_cards": 1}, **SMALL)
+    a, b = card_spring(scene), card_spring(scene)
+    assert a.cards[0].rest_center == b.cards[0].rest_center
+    assert a.cards[0].rest_time == b.cards[0].rest_time
+
+
+def test_pd_settles_before_release(deck):
+    p1 = deck.phase_one
+    assert p1.error < 0.01
+    assert p1.uncontrolled_settle_time is None or p1.uncontrolled_settle_time > p1.settle_time
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(card={"thickness": -3e-4}), "card.thickness"),
+    (dict(deck={"spacing": 1e-4, "n_cards": 2}), "deck.spacing"),
+    (dict(flight={"ground_height": -0.01}), "flight.ground_height"),
+])
+def test_impossible_scenes_fail_before_anything_runs(change, match, monkeypatch):
+    ran = []
+    monkeypatch.setattr(CardSpring, "bend", lambda *a, **k: ran.append(1))
+    with pytest.raises(ValueError, match=match):
+        card_spring(Scene().replace(**SMALL).replace(**change))
+    assert not ran
+
+
+def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
+    """A Newton failure in flight: SpringError with the time and the phase, files kept."""
+    from debspring import spring as S
+    orig = S.CardSpring._step_card
+
+    def failing(self, c, dt, obs, extra):
+        if c.state.t > c.summary.release_time + 0.05:
+            raise ConvergenceError("forced failure", time=c.state.t, dt=dt, residual=1.0)
+        return orig(self, c, dt, obs, extra)
+
+    monkeypatch.setattr(S.CardSpring, "_step_card", failing)
+    with pytest.raises(SpringError) as e:
+        card_spring(Scene().replace(deck={"n_cards": 1}, **SMALL), out=tmp_path)
+    assert "phase 3" in str(e.value) and e.value.time > 0.2
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and "forced failure" in summary["message"]
+    assert (tmp_path / "cards.pvd").exists() and any((tmp_path / "frames").iterdir())
