@@ -451,9 +451,11 @@ class CardSpring:
         return forces + list(extra)
 
     def bend(self, kp: float, kd: float, duration: float | None = None,
-             stop_when_settled: bool = True) -> tuple[State, Array, Array, float | None, Budget]:
+             stop_when_settled: bool = True, require_target: bool = True
+             ) -> tuple[State, Array, Array, float | None, Budget]:
         """Phase I of the front card with gains (kp, kd): returns the final state, d(t) (times
-        and distances), the settle time (None if not settled) and the card's budget."""
+        and distances), the settle time (None if not settled: in equilibrium by the hand's
+        tolerances and, with ``require_target``, within 1 % of the target) and the budget."""
         h = self.scene.hand
         n = self.beam.n_nodes
         hand = self._hand(kp, kd)
@@ -478,8 +480,8 @@ class CardSpring:
             times.append(state.t)
             dist.append(hand.distance(state.positions))
             self._partial_bend = (np.array(times), np.array(dist))
-            ok = (state.t >= settle_start and abs(dist[-1] - self.target) <= 0.01 * self.target
-                  and self._in_equilibrium(system, state, cons))
+            near = not require_target or abs(dist[-1] - self.target) <= 0.01 * self.target
+            ok = state.t >= settle_start and near and self._in_equilibrium(system, state, cons)
             if ok and settle is None:
                 settle = state.t
                 if stop_when_settled:
@@ -666,7 +668,8 @@ class CardSpring:
         self.dt_max = max(sc.hand.dt, sc.release.dt, sc.flight.dt)
         h = sc.hand
         # phase I, the PD hand and, for figure 1, the constant-push hand
-        state1, t1, d1, settle, budget1 = self.bend(h.kp, h.kd)
+        # phase I ends in equilibrium (the error to the target is reported, not required)
+        state1, t1, d1, settle, budget1 = self.bend(h.kp, h.kd, require_target=False)
         if settle is None:
             raise SpringError(f"phase I did not reach equilibrium within hand.max_time = {h.max_time:g} s "
                               f"(end-to-end {d1[-1]:.6g} m, target {self.target:.6g} m)",
@@ -676,7 +679,8 @@ class CardSpring:
         if h.kp > 0 or h.kd > 0:
             window = min(h.max_time, max(3.0 * settle, 0.5))
             try:
-                _, un_t, un_d, un_settle, _ = self.bend(0.0, 0.0, duration=window)
+                _, un_t, un_d, un_settle, _ = self.bend(0.0, 0.0, duration=window,
+                                                        require_target=False)
             except ConvergenceError:   # the constant push can fold the card: it never settles
                 un_t, un_d = self._partial_bend
                 un_settle = None

@@ -21,7 +21,7 @@ def test_paper_scene_is_the_round_rod():
     assert card.area == pytest.approx(3.141592653589793 * r**2, rel=1e-12)
     assert card.second_moment == pytest.approx(3.141592653589793 * r**4 / 4, rel=1e-12)
     assert (p.model.n_nodes, p.hand.kp, p.hand.kd, p.hand.feed_forward) == (50, 0.05, 0.01, 0.036)
-    assert p.deck.stack == "frozen" and p.deck.stack_degree == 2
+    assert p.deck.stack == "frozen" and p.deck.spacing == 3e-4
 
 
 def test_unknown_key_names_key_file_and_line(tmp_path):
