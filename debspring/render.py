@@ -85,7 +85,8 @@ def render_animation(result, out: Path, filename: str | None = None) -> Path:
         mesh = pv.PolyData(pts, cells)
         mesh.active_texture_coordinates = uv.astype(np.float32)
         tex = pv.Texture(face_image(faces[k]))
-        plotter.add_mesh(mesh, texture=tex, smooth_shading=True, show_edges=False)
+        plotter.add_mesh(mesh, texture=tex, smooth_shading=True, show_edges=False, ambient=0.5,
+                         diffuse=0.6, specular=0.1)
         meshes.append(mesh)
     all_pts = frames.reshape(-1, 2)
     lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
