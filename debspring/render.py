@@ -97,7 +97,9 @@ def render_animation(result, out: Path, filename: str | None = None) -> Path:
     plotter.add_mesh(plane, color="#b08a5a", ambient=0.3)
     centre = (0.5 * (lo[0] + hi[0]), 0.0, 0.5 * (ground + hi[1]))
     span = max(size_x, hi[1] - ground)
-    plotter.camera_position = [(centre[0] - 0.25 * span, -1.6 * span, centre[2] + 0.6 * span),
+    # from in front and to the side of the thumb, so the card faces (normal along x while
+    # the cards stand in the hand) are seen obliquely rather than edge-on
+    plotter.camera_position = [(centre[0] - 0.75 * span, -0.85 * span, centre[2] + 0.35 * span),
                                centre, (0, 0, 1)]
     text = plotter.add_text("", font_size=10)
     if video == "mp4":
