@@ -47,7 +47,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .beam import DiscreteBeam
-from .card import Card
 from .constraints import Constraints
 from .contact import (ContactSet, HalfPlane, Obstacle, Polyline, PolynomialCurve,
                       closest_on_polyline, impact_reset, tangent_of)

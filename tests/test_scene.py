@@ -1,6 +1,5 @@
 """Scene files: defaults in one place, errors naming the key, the file and the line."""
 
-import dataclasses
 
 import pytest
 

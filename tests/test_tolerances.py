@@ -7,7 +7,6 @@ its own test, so a failure names the tolerance, the case, the measured value and
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import pytest
 

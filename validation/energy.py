@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import importlib
 import time
 
 import numpy as np

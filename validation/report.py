@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import convergence, energy, frequencies, pareto, shapes, stability
-from .results import LEVELS, Check, Section, Table, format_value, write_csv
+from .results import LEVELS, Check, Section, format_value, write_csv
 from .tolerances import Tolerances
 
 
