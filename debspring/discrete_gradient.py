@@ -72,6 +72,11 @@ def midpoint_forces(beam: DiscreteBeam, q0: Array, q1: Array, u0: tuple[Array, A
     energy at q1, the discrete gradient (N) and, with ``hessian``, twice its Jacobian with
     respect to q1 (so that, like a midpoint Hessian, it enters with the factor h/4).
     """
+    compiled = kernels.midpoint_discrete_gradient(beam, q0, q1, u0, hessian)
+    if compiled is not None:
+        fs, js, fb, jb, us1, ub1 = compiled
+        return ElasticState(float(us1), float(ub1), beam.layout.gradient(fs, fb),
+                            None if js is None else 2.0 * js, None if jb is None else 2.0 * jb)
     mid = beam.elements(0.5 * (q0 + q1), hessian)
     end = beam.elements(q1, False)
     d = (q1 - q0).reshape(-1, 2)

@@ -130,10 +130,44 @@ def _gradient_loop(u0, u1, gm, g1, hm, d, k, hessian, tiny, force, jac):
                     jac[e, i, j] = 0.5 * hm[e, i, j] + c * centering + ad[i] * dc[j]
 
 
+def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian, tiny,
+                   fs, js, fb, jb):
+    """Both element discrete gradients between q0 and q1 in one compiled call; returns the
+    stretching and bending energies at q1."""
+    ne = q0.shape[0] - 1
+    qm = 0.5 * (q0 + q1)
+    em = qm[1:] - qm[:-1]
+    e1 = q1[1:] - q1[:-1]
+    d = q1 - q0
+    nh = ne if hessian else 0
+    es_m, gs_m, hs_m = np.empty(ne), np.empty((ne, 4)), np.empty((nh, 4, 4))
+    us1, gs_1, none4 = np.empty(ne), np.empty((ne, 4)), np.empty((0, 4, 4))
+    _stretch_loop(em, rest, EA, hessian, es_m, gs_m, hs_m)
+    _stretch_loop(e1, rest, EA, False, us1, gs_1, none4)
+    nb = ne - 1
+    nbh = nb if hessian else 0
+    eb_m, gb_m, hb_m = np.empty(nb), np.empty((nb, 6)), np.empty((nbh, 6, 6))
+    ub1, gb_1, none6 = np.empty(nb), np.empty((nb, 6)), np.empty((0, 6, 6))
+    _bend_loop(em, lv, EI, natural, measure, hessian, eb_m, gb_m, hb_m)
+    _bend_loop(e1, lv, EI, natural, measure, False, ub1, gb_1, none6)
+    ds = np.empty((ne, 4))
+    for e in range(ne):
+        for j in range(4):
+            ds[e, j] = d[e + j // 2, j % 2]
+    db = np.empty((nb, 6))
+    for e in range(nb):
+        for j in range(6):
+            db[e, j] = d[e + j // 2, j % 2]
+    _gradient_loop(us0, us1, gs_m, gs_1, hs_m, ds, 2, hessian, tiny, fs, js)
+    _gradient_loop(ub0, ub1, gb_m, gb_1, hb_m, db, 3, hessian, tiny, fb, jb)
+    return us1.sum(), ub1.sum()
+
+
 if COMPILED:
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
+    _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -173,3 +207,21 @@ def element_discrete_gradient(u0, u1, gm, g1, hm, d, k):
     _gradient_loop(u0, u1, gm, g1, hm if hessian else np.empty((0, m, m)), np.ascontiguousarray(d),
                    k, hessian, 64.0 * np.finfo(float).eps, force, jac)
     return force, jac if hessian else None
+
+
+def midpoint_discrete_gradient(beam, q0, q1, u0, hessian):
+    """Element discrete gradients of ``beam`` between ``q0`` and ``q1`` in one compiled call:
+    (stretch force, stretch Jacobian, bend force, bend Jacobian, stretch energy at q1,
+    bend energy at q1); None where numba is absent."""
+    if not COMPILED:
+        return None
+    ne = beam.n_nodes - 1
+    fs, fb = np.empty((ne, 4)), np.empty((ne - 1, 6))
+    js = np.empty((ne, 4, 4)) if hessian else np.empty((0, 4, 4))
+    jb = np.empty((ne - 1, 6, 6)) if hessian else np.empty((0, 6, 6))
+    nat = beam.natural_curvature
+    us1, ub1 = _midpoint_loop(np.ascontiguousarray(q0, dtype=float), np.ascontiguousarray(q1, dtype=float),
+                              beam.rest_lengths, beam._voronoi_interior, float(beam.card.EA),
+                              float(beam.card.EI), nat, _MEASURE_CODES[beam.curvature_measure],
+                              u0[0], u0[1], hessian, 64.0 * np.finfo(float).eps, fs, js, fb, jb)
+    return fs, (js if hessian else None), fb, (jb if hessian else None), us1, ub1

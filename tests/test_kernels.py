@@ -45,3 +45,20 @@ def test_compiled_discrete_gradient_matches_numpy_reference():
         ref = _element_numpy(u0, u1, gm, g1, hm, d, k)
         for a, b in zip(got, ref):
             assert np.allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_fused_midpoint_discrete_gradient_matches_the_numpy_path(monkeypatch):
+    from debspring import discrete_gradient
+    beam = DiscreteBeam.uniform(Card.poker(), 17, natural_curvature=2.0)
+    rng = np.random.default_rng(5)
+    q0 = beam.straight() + rng.normal(scale=1e-3, size=(17, 2))
+    q1 = q0 + rng.normal(scale=1e-4, size=q0.shape)
+    t0 = beam.elements(q0, False)
+    u0 = (t0.stretch_energy, t0.bend_energy)
+    fused = discrete_gradient.midpoint_forces(beam, q0, q1, u0, True)
+    monkeypatch.setattr(kernels, "COMPILED", False)
+    reference = discrete_gradient.midpoint_forces(beam, q0, q1, u0, True)
+    assert fused.energy == pytest.approx(reference.energy, rel=1e-13)
+    assert np.allclose(fused.gradient, reference.gradient, rtol=1e-12, atol=1e-12 * np.abs(reference.gradient).max())
+    for a, b in ((fused.stretch_hess, reference.stretch_hess), (fused.bend_hess, reference.bend_hess)):
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
