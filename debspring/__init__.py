@@ -9,6 +9,7 @@ release                   let an equilibrium go -> Trajectory
 DiscreteBeam, System, State, Constraints, make_integrator, simulate
                           the building blocks of scenes
 ConvergenceError          a nonlinear solve failed; names time, step and residual
+card_spring, load_scene   the card spring scene (phases I-III, a deck) -> SpringResult
 """
 
 from .beam import DiscreteBeam
