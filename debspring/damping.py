@@ -18,7 +18,7 @@ the energy budget books it exactly. (Taken at the end velocity v1 it would cut t
 alternating modes faster but can do positive work: it is not dissipative with the
 midpoint's position update.) For omega h >> 1 the midpoint rule with this damping shrinks an
 axial mode by about 2 beta_R / h per step. The dashpot enters through the core implicit
-schemes' ``_elastic_forces`` hook (Jacobian theta C / (beta h) + dF/dq in the
+schemes' ``elastic_forces`` extension point (Jacobian theta C / (beta h) + dF/dq in the
 position-Hessian slot, so the Newton matrix gets gamma h W (theta C + beta h dF/dq)),
 integrated implicitly with the beam, keeping the band.
 """
@@ -83,8 +83,8 @@ class _Dashpots:
 
     beta_r: float = 0.0
 
-    def _elastic_forces(self, beam, state, st, dt):
-        inner = super()._elastic_forces(beam, state, st, dt)  # type: ignore[misc]
+    def elastic_forces(self, beam, state, st, dt):
+        inner = super().elastic_forces(beam, state, st, dt)  # type: ignore[misc]
         if self.beta_r == 0.0:
             return inner
         zeros = np.zeros((beam.n_nodes - 2, 6))

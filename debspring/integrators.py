@@ -60,8 +60,10 @@ class StepResult:
 
 
 @dataclass(frozen=True)
-class _Stencil:
-    """Coefficients of one implicit scheme for one step (see the module docstring)."""
+class Stencil:
+    """Coefficients of one implicit scheme for one step (see the module docstring):
+    q_eval = q_base + beta h v1, v_eval = v_base + theta v1, force at t_eval, and
+    q1 = q_end_base + beta_end h v1."""
 
     v_pred: Array
     gamma: float
@@ -140,7 +142,7 @@ class _Implicit(Integrator):
     """Newton on the end-of-step velocity for any one-force-evaluation scheme."""
 
     @abstractmethod
-    def stencil(self, state: State, dt: float) -> _Stencil:
+    def stencil(self, state: State, dt: float) -> Stencil:
         """The scheme's coefficients for a step of ``dt`` from ``state``."""
 
     def step(self, system: System, state: State, dt: float,
@@ -157,7 +159,7 @@ class _Implicit(Integrator):
         gh = st.gamma * dt
         m_col = masses[:, None]
         dof_masses = system.dof_masses
-        elastic_at = self._elastic_forces(beam, state, st, dt)
+        elastic_at = self.elastic_forces(beam, state, st, dt)
         last = {}
 
         # The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1, multiplied through
@@ -208,8 +210,14 @@ class _Implicit(Integrator):
         new = State(state.t + dt, q1, v1, (state.positions, state.velocities, dt))
         return StepResult(new, reaction, res.iterations), res.residual
 
-    def _elastic_forces(self, beam, state: State, st: _Stencil, dt: float):
-        """q_eval, v1, hessian -> ElasticState: the elastic forces the scheme uses."""
+    def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
+        """A function (q_eval, v1, hessian) -> ElasticState: the internal forces the scheme
+        uses for a step, with their element Jacobians in the position-Hessian slots.
+
+        This is the extension point for element-level forces that are not node-local (the
+        Kelvin-Voigt edge dashpots of :mod:`debspring.damping`): a subclass wraps the
+        returned function and adds its element gradients and Jacobians, and the band is
+        kept."""
         return lambda q, v1, hessian: beam.evaluate(q, hessian)
 
     @staticmethod
@@ -224,9 +232,9 @@ class ImplicitEuler(_Implicit):
 
     name = "implicit-euler"
 
-    def stencil(self, state: State, dt: float) -> _Stencil:
+    def stencil(self, state: State, dt: float) -> Stencil:
         q0, v0 = state.positions, state.velocities
-        return _Stencil(v0, 1.0, q0, 1.0, np.zeros_like(v0), 1.0, state.t + dt, q0, 1.0)
+        return Stencil(v0, 1.0, q0, 1.0, np.zeros_like(v0), 1.0, state.t + dt, q0, 1.0)
 
 
 class ImplicitMidpoint(_Implicit):
@@ -234,9 +242,9 @@ class ImplicitMidpoint(_Implicit):
 
     name = "implicit-midpoint"
 
-    def stencil(self, state: State, dt: float) -> _Stencil:
+    def stencil(self, state: State, dt: float) -> Stencil:
         q0, v0 = state.positions, state.velocities
-        return _Stencil(v0, 1.0, q0 + 0.25 * dt * v0, 0.25, 0.5 * v0, 0.5, state.t + 0.5 * dt,
+        return Stencil(v0, 1.0, q0 + 0.25 * dt * v0, 0.25, 0.5 * v0, 0.5, state.t + 0.5 * dt,
                         q0 + 0.5 * dt * v0, 0.5)
 
 
@@ -246,7 +254,7 @@ class EnergyMidpoint(ImplicitMidpoint):
 
     name = "energy-midpoint"
 
-    def _elastic_forces(self, beam, state: State, st: _Stencil, dt: float):
+    def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
         q0 = state.positions
         terms0 = beam.elements(q0, False)
         u0 = (terms0.stretch_energy, terms0.bend_energy)
@@ -263,14 +271,14 @@ class BDF2(_Implicit):
 
     name = "bdf2"
 
-    def stencil(self, state: State, dt: float) -> _Stencil:
+    def stencil(self, state: State, dt: float) -> Stencil:
         prev = state.previous
         if prev is None or abs(prev[2] - dt) > 1e-12 * dt:
             return ImplicitEuler.stencil(self, state, dt)  # type: ignore[arg-type]
         q0, v0 = state.positions, state.velocities
         qm, vm, _ = prev
         q_base = (4.0 * q0 - qm) / 3.0
-        return _Stencil((4.0 * v0 - vm) / 3.0, 2.0 / 3.0, q_base, 2.0 / 3.0, np.zeros_like(v0),
+        return Stencil((4.0 * v0 - vm) / 3.0, 2.0 / 3.0, q_base, 2.0 / 3.0, np.zeros_like(v0),
                         1.0, state.t + dt, q_base, 2.0 / 3.0)
 
 
