@@ -147,68 +147,19 @@ class _Implicit(Integrator):
 
     def step(self, system: System, state: State, dt: float,
              constraints: Constraints) -> tuple[StepResult | None, float]:
-        st = self.stencil(state, dt)
-        beam, layout = system.beam, system.beam.layout
-        masses = system.masses
-        s = constraints.projector
-        held = constraints.constrained_nodes
-        s_held = s[held]
-        v_hat = st.v_pred.copy()
-        v_hat[held] = np.einsum("nab,nb->na", s_held, st.v_pred[held])
-        v_hat += constraints.constrained_velocity
-        gh = st.gamma * dt
-        m_col = masses[:, None]
-        dof_masses = system.dof_masses
-        elastic_at = self.elastic_forces(beam, state, st, dt)
-        last = {}
-
-        # The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1, multiplied through
-        # by M: the same roots and Newton steps, but the mass modification now touches only
-        # the rows of constrained nodes, and the Jacobian M + gh S (beta h K - dF) is
-        # assembled without weighting every element.
-        def forces(x: Array, hessian: bool):
-            v1 = x.reshape(-1, 2)
-            q = st.q_base + st.beta * dt * v1
-            elastic = elastic_at(q, v1, hessian)
-            ext = system.external(st.t_eval, q, st.v_base + st.theta * v1)
-            f = ext.force - elastic.gradient.reshape(-1, 2)
-            sf = f
-            if len(held):
-                sf = f.copy()
-                sf[held] = np.einsum("nab,nb->na", s_held, f[held])
-            r = m_col * (v1 - v_hat) - gh * sf
-            last["x"], last["f"] = x, f
-            return r.ravel(), elastic, ext
-
-        def system_fn(x: Array):
-            r, elastic, ext = forces(x, True)
-            c = gh * st.beta * dt
-            blocks = None
-            if ext.d_position is not None or ext.d_velocity is not None:
-                dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
-                dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
-                blocks = -gh * (dfx + dfv)
-            ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
-            layout.project_rows(ab, held, s_held)
-            ab[DIAGONAL_ROW] += dof_masses
-            return r, ab
-
-        v_scale = float(np.max(np.abs(v_hat)))
-        floor = self._round_off_floor(system, gh)
-        res = newton.solve(system_fn, lambda x: forces(x, False)[0], v_hat.ravel(),
-                           lambda kick: self.newton_options.rtol * max(v_scale, kick) + floor,
-                           self.newton_options, step_tol=1e3 * EPS * (v_scale + floor),
-                           scale=1.0 / dof_masses)
+        problem = self.problem(system, state, dt, constraints)
+        res = newton.solve(problem.linearise, problem.residual, problem.x0, problem.tolerance,
+                           self.newton_options, step_tol=problem.step_tol, scale=problem.scale)
         if not res.converged:
             return None, res.residual
-        v1 = res.x.reshape(-1, 2)
-        q1 = st.q_end_base + st.beta_end * dt * v1
-        if last.get("x") is not res.x:  # the forces at the solution, unless just computed
-            forces(res.x, False)
-        f = last["f"]
-        reaction = m_col * (v1 - st.v_pred) / gh - f
-        new = State(state.t + dt, q1, v1, (state.positions, state.velocities, dt))
-        return StepResult(new, reaction, res.iterations), res.residual
+        return problem.finish(res.x, res.iterations), res.residual
+
+    def problem(self, system: System, state: State, dt: float,
+                constraints: Constraints) -> StepProblem:
+        """The Newton problem of one step, for :meth:`step` or for a joint solve of
+        several cards (:mod:`debspring.coupling`)."""
+        return StepProblem(system, state, dt, constraints, self.stencil(state, dt),
+                           self.elastic_forces, self._round_off_floor, self.newton_options.rtol)
 
     def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
         """A function (q_eval, v1, hessian) -> ElasticState: the internal forces the scheme
@@ -225,6 +176,97 @@ class _Implicit(Integrator):
         """The velocity residual that round-off alone leaves, m/s: 64 eps EA L / l_min, the
         error of the stiff axial force, over the lightest node's mass, times gh."""
         return gh * system.axial_round_off / system.masses.min()
+
+
+class StepProblem:
+    """Newton's problem for the end-of-step velocity v1 of one beam (module docstring).
+
+    The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1 is multiplied through by
+    M: the same roots and Newton steps, but the mass modification touches only the rows of
+    constrained nodes, and the Jacobian M + gh S (beta h K - dF) is assembled without
+    weighting every element. ``extra`` (N, 2), N, is a force added to F that does not depend
+    on v1 (the contact forces of a joint solve, :mod:`debspring.coupling`).
+    """
+
+    def __init__(self, system: System, state: State, dt: float, constraints: Constraints,
+                 st: Stencil, elastic_forces, round_off_floor, rtol: float) -> None:
+        self.system, self.state, self.dt, self.stencil = system, state, dt, st
+        self.constraints = constraints
+        self.held = held = constraints.constrained_nodes
+        self.s_held = constraints.projector[held]
+        v_hat = st.v_pred.copy()
+        v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
+        v_hat += constraints.constrained_velocity
+        self.v_hat = v_hat
+        self.gh = st.gamma * dt
+        self.dof_masses = system.dof_masses
+        self.scale = 1.0 / self.dof_masses
+        self.x0 = v_hat.ravel()
+        self._elastic_at = elastic_forces(system.beam, state, st, dt)
+        v_scale = float(np.max(np.abs(v_hat)))
+        floor = round_off_floor(system, self.gh)
+        self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
+        self.step_tol = 1e3 * EPS * (v_scale + floor)
+        self.extra: Array | None = None
+        self._last: dict = {}
+
+    def project(self, f: Array) -> Array:
+        """S f: a force (N, 2) with its constrained components removed."""
+        if not len(self.held):
+            return f
+        sf = f.copy()
+        sf[self.held] = np.einsum("nab,nb->na", self.s_held, f[self.held])
+        return sf
+
+    def forces(self, x: Array, hessian: bool):
+        """(r, elastic state, external force) at x = v1.ravel()."""
+        st, dt = self.stencil, self.dt
+        v1 = x.reshape(-1, 2)
+        q = st.q_base + st.beta * dt * v1
+        elastic = self._elastic_at(q, v1, hessian)
+        ext = self.system.external(st.t_eval, q, st.v_base + st.theta * v1)
+        f = ext.force - elastic.gradient.reshape(-1, 2)
+        if self.extra is not None:
+            f = f + self.extra
+        r = self.system.masses[:, None] * (v1 - self.v_hat) - self.gh * self.project(f)
+        self._last["x"], self._last["f"] = x, f
+        return r.ravel(), elastic, ext
+
+    def residual(self, x: Array) -> Array:
+        """r(x), without the Jacobian."""
+        return self.forces(x, False)[0]
+
+    def linearise(self, x: Array) -> tuple[Array, Array]:
+        """(r, J) at x, J in gbsv storage."""
+        st, dt = self.stencil, self.dt
+        r, elastic, ext = self.forces(x, True)
+        c = self.gh * st.beta * dt
+        blocks = None
+        if ext.d_position is not None or ext.d_velocity is not None:
+            dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
+            dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
+            blocks = -self.gh * (dfx + dfv)
+        layout = self.system.beam.layout
+        ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
+        layout.project_rows(ab, self.held, self.s_held)
+        ab[DIAGONAL_ROW] += self.dof_masses
+        return r, ab
+
+    def end_positions(self, v1: Array) -> Array:
+        """q1 (N, 2), m, of an end-of-step velocity v1 (N, 2), m/s."""
+        return self.stencil.q_end_base + self.stencil.beta_end * self.dt * v1
+
+    def finish(self, x: Array, iterations: int) -> StepResult:
+        """The step at the solution x. ``reaction`` is the force of the mass modification
+        alone; ``extra`` is not part of it."""
+        st = self.stencil
+        v1 = x.reshape(-1, 2)
+        if self._last.get("x") is not x:  # the forces at the solution, unless just computed
+            self.forces(x, False)
+        reaction = self.system.masses[:, None] * (v1 - st.v_pred) / self.gh - self._last["f"]
+        s = self.state
+        new = State(s.t + self.dt, self.end_positions(v1), v1, (s.positions, s.velocities, self.dt))
+        return StepResult(new, reaction, iterations)
 
 
 class ImplicitEuler(_Implicit):
