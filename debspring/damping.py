@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks
+from . import checks, kernels
 from .beam import DiscreteBeam, ElasticState
 from .integrators import EnergyMidpoint, ImplicitEuler, Integrator
 from .newton import NewtonOptions
@@ -50,10 +50,35 @@ def axial_dashpots(beam: DiscreteBeam, positions: Array, velocities: Array,
                    beta: float, jacobians: bool = True) -> tuple[Array, Array | None, Array | None]:
     """Edge dashpot forces and their Jacobians.
 
-    Returns (element "gradients" (N-1, 4) in N, minus the forces on the edge's nodes
-    (i, j); d/dv (N-1, 4, 4) in N s/m; d/dq (N-1, 4, 4) in N/m, from the turning of the
-    edge direction, dt/de = (I - t t^T) / l).
+    Parameters
+    ----------
+    beam : the discrete beam (rest lengths l0 in m, EA in N).
+    positions, velocities : (N, 2) in m and m/s.
+    beta : Rayleigh stiffness-proportional coefficient beta_R, s.
+    jacobians : whether to return d/dv and d/dq (else None, None).
+
+    Returns
+    -------
+    grad : (N-1, 4) element "gradients" in N, minus the forces on the edge's nodes (i, j).
+    damp : (N-1, 4, 4) d grad / dv in N s/m, or None.
+    stiff : (N-1, 4, 4) d grad / dq in N/m, from the turning of the edge direction,
+        dt/de = (I - t t^T) / l, or None.
+
+    Compiled by :mod:`debspring.kernels` where numba is available (a few dozen NumPy
+    operations cost more than the arithmetic at card sizes: ~38 us against ~2 us at 25
+    nodes); :func:`_axial_dashpots_numpy` is the reference.
     """
+    compiled = kernels.axial_dashpots(positions, velocities, beam.rest_lengths,
+                                      beta * beam.card.EA, bool(jacobians))
+    if compiled is not None:
+        return compiled
+    return _axial_dashpots_numpy(beam, positions, velocities, beta, jacobians)
+
+
+def _axial_dashpots_numpy(beam: DiscreteBeam, positions: Array, velocities: Array,
+                          beta: float, jacobians: bool = True
+                          ) -> tuple[Array, Array | None, Array | None]:
+    """NumPy reference of :func:`axial_dashpots` (same arguments and returns)."""
     e = positions[1:] - positions[:-1]
     length = np.linalg.norm(e, axis=1)
     t = e / length[:, None]

@@ -163,11 +163,50 @@ def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian
     return us1.sum(), ub1.sum()
 
 
+def _dashpot_loop(q, v, rest, beta_EA, jacobians, grad, damp, stiff):
+    """Edge dashpots f = -c (t . dv) t, c = beta_R EA / l0 (Chopra 2012, sec. 11.4), and
+    their Jacobians; the NumPy reference with the formulas is
+    :func:`debspring.damping._axial_dashpots_numpy`."""
+    for e in range(q.shape[0] - 1):
+        x, y = q[e + 1, 0] - q[e, 0], q[e + 1, 1] - q[e, 1]
+        length = np.sqrt(x * x + y * y)
+        tx, ty = x / length, y / length
+        c = beta_EA / rest[e]
+        dvx, dvy = v[e + 1, 0] - v[e, 0], v[e + 1, 1] - v[e, 1]
+        rate = tx * dvx + ty * dvy
+        f = c * rate
+        grad[e, 0] = -f * tx
+        grad[e, 1] = -f * ty
+        grad[e, 2] = f * tx
+        grad[e, 3] = f * ty
+        if jacobians:
+            # d/dv: c t t^T; d/dq: (c / l) (t (P dv)^T + rate P), P = I - t t^T the
+            # derivative l dt/de of the edge direction
+            pxx, pxy, pyy = 1.0 - tx * tx, -tx * ty, 1.0 - ty * ty
+            wx, wy = pxx * dvx + pxy * dvy, pxy * dvx + pyy * dvy
+            cl = c / length
+            dxx, dxy, dyy = c * tx * tx, c * tx * ty, c * ty * ty
+            sxx, sxy = cl * (tx * wx + rate * pxx), cl * (tx * wy + rate * pxy)
+            syx, syy = cl * (ty * wx + rate * pxy), cl * (ty * wy + rate * pyy)
+            for a in range(2):
+                for b in range(2):
+                    sign = 1.0 if a == b else -1.0
+                    damp[e, 2 * a, 2 * b] = sign * dxx
+                    damp[e, 2 * a, 2 * b + 1] = sign * dxy
+                    damp[e, 2 * a + 1, 2 * b] = sign * dxy
+                    damp[e, 2 * a + 1, 2 * b + 1] = sign * dyy
+                    stiff[e, 2 * a, 2 * b] = sign * sxx
+                    stiff[e, 2 * a, 2 * b + 1] = sign * sxy
+                    stiff[e, 2 * a + 1, 2 * b] = sign * syx
+                    stiff[e, 2 * a + 1, 2 * b + 1] = sign * syy
+
+
 if COMPILED:
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
     _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
+    _dashpot_loop = numba.njit(cache=True)(_dashpot_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -225,3 +264,30 @@ def midpoint_discrete_gradient(beam, q0, q1, u0, hessian):
                               float(beam.card.EI), nat, _MEASURE_CODES[beam.curvature_measure],
                               u0[0], u0[1], hessian, 64.0 * np.finfo(float).eps, fs, js, fb, jb)
     return fs, (js if hessian else None), fb, (jb if hessian else None), us1, ub1
+
+
+def axial_dashpots(positions, velocities, rest_lengths, beta_EA, jacobians=True):
+    """The edge dashpots of :func:`debspring.damping.axial_dashpots`, compiled; None where
+    numba is absent.
+
+    Parameters
+    ----------
+    positions, velocities : (N, 2) node positions in m and velocities in m/s.
+    rest_lengths : (N-1,) edge rest lengths l0, m.
+    beta_EA : beta_R EA, N s (the dashpot constant c = beta_EA / l0 in N s/m).
+    jacobians : whether to return d/dv and d/dq.
+
+    Returns
+    -------
+    (grad (N-1, 4) in N, damp (N-1, 4, 4) in N s/m or None, stiff (N-1, 4, 4) in N/m or None)
+    """
+    if not COMPILED:
+        return None
+    ne = len(positions) - 1
+    grad = np.empty((ne, 4))
+    nj = ne if jacobians else 0
+    damp, stiff = np.empty((nj, 4, 4)), np.empty((nj, 4, 4))
+    _dashpot_loop(np.ascontiguousarray(positions, dtype=float),
+                  np.ascontiguousarray(velocities, dtype=float), rest_lengths, float(beta_EA),
+                  jacobians, grad, damp, stiff)
+    return (grad, damp, stiff) if jacobians else (grad, None, None)

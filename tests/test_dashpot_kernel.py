@@ -1,0 +1,108 @@
+"""The compiled edge dashpots reproduce the NumPy reference, and their Jacobians are the
+derivatives of the force."""
+
+import numpy as np
+import pytest
+
+from debspring import Card, DiscreteBeam, damping, kernels
+
+BETA = 2e-5   # s, of the order of the card spring scene's axial damping
+
+
+def _configurations(n):
+    """(name, beam, positions m, velocities m/s): random, bent into an arch, rolled into
+    most of a circle (edges in every direction)."""
+    beam = DiscreteBeam.uniform(Card.poker(), n)
+    rng = np.random.default_rng(n)
+    straight = beam.straight()
+    s = beam.arclength
+    L = beam.length
+    arch = np.stack([s, 0.02 * np.sin(np.pi * s / L)], axis=1)
+    theta = 1.8 * np.pi * s / L
+    radius = L / (1.8 * np.pi)
+    roll = radius * np.stack([np.sin(theta), 1.0 - np.cos(theta)], axis=1)
+    out = []
+    for name, q in [("random", straight + rng.normal(scale=1e-3, size=(n, 2))),
+                    ("arch", arch), ("roll", roll)]:
+        v = rng.normal(scale=0.5, size=(n, 2))
+        out.append((name, beam, q, v))
+    return out
+
+
+CASES = [c for n in (5, 25, 51) for c in _configurations(n)]
+IDS = [f"{c[0]}-{len(c[2])}" for c in CASES]
+
+
+def _compiled(beam, q, v, jacobians=True):
+    pytest.importorskip("numba")
+    if not kernels.COMPILED:
+        pytest.skip("compiled kernels disabled (DEBSPRING_KERNELS=numpy)")
+    return kernels.axial_dashpots(q, v, beam.rest_lengths, BETA * beam.card.EA, jacobians)
+
+
+def _numpy(beam, q, v, jacobians=True):
+    return damping._axial_dashpots_numpy(beam, q, v, BETA, jacobians)
+
+
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_compiled_dashpots_match_numpy_reference(case):
+    _, beam, q, v = case
+    got = _compiled(beam, q, v)
+    ref = _numpy(beam, q, v)
+    for a, b in zip(got, ref):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+    # the public function dispatches to the compiled loop
+    for a, b in zip(damping.axial_dashpots(beam, q, v, BETA), got):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("case", CASES[:3], ids=IDS[:3])
+def test_compiled_dashpots_without_jacobians(case):
+    _, beam, q, v = case
+    grad, damp, stiff = _compiled(beam, q, v, jacobians=False)
+    assert damp is None and stiff is None
+    np.testing.assert_allclose(grad, _numpy(beam, q, v, False)[0], rtol=1e-12,
+                               atol=1e-12 * np.max(np.abs(grad)))
+
+
+def test_numpy_path_when_kernels_disabled(monkeypatch):
+    _, beam, q, v = CASES[4]
+    monkeypatch.setattr(kernels, "COMPILED", False)
+    assert kernels.axial_dashpots(q, v, beam.rest_lengths, 1.0) is None
+    for a, b in zip(damping.axial_dashpots(beam, q, v, BETA), _numpy(beam, q, v)):
+        np.testing.assert_array_equal(a, b)
+
+
+def _element_jacobian_fd(fun, x, step):
+    """Central differences d grad[e] / d (element dofs of e) (E, 4, 4) of fun(x) (E, 4),
+    x (N, 2); element e's dofs are nodes e, e+1."""
+    ne = len(x) - 1
+    jac = np.empty((ne, 4, 4))
+    for node in range(len(x)):
+        for a in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[node, a] += step
+            xm[node, a] -= step
+            d = (fun(xp) - fun(xm)) / (2.0 * step)
+            # the node is dof (a) of element `node` and dof (2 + a) of element `node - 1`
+            if node < ne:
+                jac[node, :, a] = d[node]
+            if node > 0:
+                jac[node - 1, :, 2 + a] = d[node - 1]
+    return jac
+
+
+@pytest.mark.parametrize("impl", ["compiled", "numpy"])
+@pytest.mark.parametrize("case", CASES, ids=IDS)
+def test_dashpot_jacobians_match_finite_differences(case, impl):
+    _, beam, q, v = case
+    fn = _compiled if impl == "compiled" else _numpy
+    _, damp, stiff = fn(beam, q, v)
+    # steps ~1e-5 of an edge: truncation (step / l)^2 and round-off eps l / step both far
+    # below the 1e-6 asked
+    l0 = float(beam.rest_lengths.min())
+    fd_v = _element_jacobian_fd(lambda x: fn(beam, q, x, False)[0], v, 1e-3)
+    fd_q = _element_jacobian_fd(lambda x: fn(beam, x, v, False)[0], q, 1e-5 * l0)
+    np.testing.assert_allclose(damp, fd_v, rtol=1e-6, atol=1e-6 * np.max(np.abs(damp)))
+    np.testing.assert_allclose(stiff, fd_q, rtol=1e-6, atol=1e-6 * np.max(np.abs(stiff)))
