@@ -200,7 +200,9 @@ class PolynomialCurve(Obstacle):
     w = (x - origin) . axis is the coordinate along the card axis and u = (x - origin) .
     front the coordinate toward the front of the deck; nodes must stay at u - p(w) >=
     ``offset`` measured along the curve normal. ``coefficients`` are those of p in the
-    scaled variable s = (w - w_mid) / w_half (numpy.polynomial order, lowest first).
+    scaled variable s = (w - w_mid) / w_half (numpy.polynomial order, lowest first); they
+    and ``w_range`` are fixed at construction (what :meth:`query` needs of them is
+    computed once).
     """
 
     key: str
@@ -231,6 +233,21 @@ class PolynomialCurve(Obstacle):
         lo, hi = self.w_range
         if not hi > lo:
             raise ValueError(f"{self.key}: w_range must be increasing, got {self.w_range!r}")
+        P = np.polynomial.polynomial
+        c = np.asarray(self.coefficients, float)
+        dc = P.polyder(c)
+        wh = 0.5 * (hi - lo)
+        # the curve's own polynomials, once (numpy.polynomial's bookkeeping costs more than
+        # the root finding for a few nodes): p' and (p p')(s) + wh^2 s
+        self._derivative = dc
+        self._stationary = P.polyadd(P.polymul(c, dc), np.array([0.0, wh * wh]))
+        # s_max >= |du/dw| over w_range, for the prefilter of query(far=...): the max over
+        # 2001 samples in s plus what |p'| can gain between samples (at most max|p''| times
+        # half the spacing, with max|p''| <= sum |c''_k| for |s| <= 1), 1% margin on top
+        samples = np.linspace(-1.0, 1.0, 2001)
+        between = 0.5 * (samples[1] - samples[0]) * float(np.sum(np.abs(P.polyder(dc))))
+        slope = float(np.max(np.abs(P.polyval(samples, dc)))) + between
+        self._slope_bound = 1.01 * slope / wh
 
     def curve(self, w: Array) -> Array:
         """Points (M, 2) of the curve at axial coordinates ``w`` (M,), m."""
@@ -239,7 +256,63 @@ class PolynomialCurve(Obstacle):
         u = np.polynomial.polynomial.polyval(s, self.coefficients)
         return self.origin + w[:, None] * self.axis + u[:, None] * self.front
 
-    def query(self, points: Array) -> Proximity:
+    def query(self, points: Array, far: float | None = None) -> Proximity:
+        """Closest points of ``points`` (M, 2) in m on the curve.
+
+        Parameters
+        ----------
+        points : (M, 2) node positions, m.
+        far : optional gap, m. A node whose gap certainly exceeds ``far`` skips the exact
+            closest point (the root finding): its gap is a lower bound of the exact one
+            (still > ``far``), its normal and point those of the curve at its own w.
+            None (the default): every node exact.
+
+        Notes
+        -----
+        The prefilter: for a node with w in ``w_range`` above the curve, d_v = u - p(w) > 0,
+        every curve point (w', p(w')) has |u - p(w')| >= d_v - s_max |w - w'| with s_max >=
+        |p'| on w_range, so its distance is at least min over x of sqrt(x^2 + (d_v -
+        s_max x)^2) = d_v / sqrt(1 + s_max^2). The exact gap is that distance when the
+        closest point is interior; when it is an end point, c = (w_e, p(w_e)), the gap
+        is the distance to the tangent line there, (d_v + p(w) - p(w_e) - p'(w_e)(w -
+        w_e)) / sqrt(1 + p'(w_e)^2), which the end-point optimality and |p'| <= s_max
+        bound below by d_v (1 + q^2) / (1 + s_max q) / sqrt(1 + q^2), q = |p'(w_e)|, and
+        so (Cauchy-Schwarz) by d_v / sqrt(1 + s_max^2) too. Nodes outside the w range
+        or below the curve always take the exact path.
+        """
+        if far is None:
+            return self._exact(points)
+        P = np.polynomial.polynomial
+        lo, hi = self.w_range
+        wm, wh = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        rel = points - self.origin
+        pw = (rel @ self.axis - wm) / wh
+        within = np.abs(pw) <= 1.0
+        s = np.clip(pw, -1.0, 1.0)
+        c = self.coefficients
+        dv = rel @ self.front - P.polyval(s, c)
+        lower = dv / np.sqrt(1.0 + self._slope_bound**2) - self.offset
+        skip = within & (dv > 0.0) & (lower > far)
+        if not skip.any():
+            return self._exact(points)
+        gap = np.empty(len(points))
+        normal = np.empty_like(points, dtype=float)
+        point = np.empty_like(points, dtype=float)
+        near = ~skip
+        if near.any():
+            exact = self._exact(points[near])
+            gap[near], normal[near], point[near] = exact.gap, exact.normal, exact.point
+        sk = s[skip]
+        slope = P.polyval(sk, self._derivative)   # du/ds, as in the exact path
+        nrm = np.hypot(wh, slope)
+        normal[skip] = (-slope / nrm)[:, None] * self.axis + (wh / nrm)[:, None] * self.front
+        point[skip] = (self.origin + (wm + wh * sk)[:, None] * self.axis
+                       + P.polyval(sk, c)[:, None] * self.front)
+        gap[skip] = lower[skip]
+        return Proximity(gap, normal, point, np.ones(len(points), bool), np.zeros_like(points))
+
+    def _exact(self, points: Array) -> Proximity:
+        """The exact closest points of ``points`` (M, 2) in m (all roots, see the module)."""
         P = np.polynomial.polynomial
         lo, hi = self.w_range
         wm, wh = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -247,9 +320,9 @@ class PolynomialCurve(Obstacle):
         pw = (rel @ self.axis - wm) / wh   # scaled axial coordinate of the node
         pu = rel @ self.front
         c = self.coefficients
-        dc = P.polyder(c)
+        dc = self._derivative
         # 1/2 dD/ds = (p(s) - pu) p'(s) + wh^2 (s - pw): a polynomial of degree 2n - 1 in s
-        base = P.polyadd(P.polymul(c, dc), np.array([0.0, wh * wh]))
+        base = self._stationary
         k = len(base)
         coef = np.zeros((len(points), k))
         coef[:] = base
