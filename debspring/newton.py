@@ -14,6 +14,10 @@ Array = NDArray[np.float64]
 
 #: Full Newton steps allowed in a row without beating the best merit before backtracking.
 WATCHDOG = 10
+#: A residual within 100 tol that falls by less than this factor in an iteration has
+#: reached its round-off floor (the discrete gradient of a card at rest divides energy
+#: differences of round-off size by displacements of 1e-11 m): accept it.
+STAGNATION = 0.5
 
 
 @dataclass(frozen=True)
@@ -74,8 +78,9 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
         Absolute tolerance on the scaled residual, or a function of the initial scaled
         residual norm that returns it (a tolerance relative to the step's own size).
     step_tol : float
-        Also converged when the Newton update's infinity norm falls below this and the
-        residual is within 100 tol: the round-off floor of a stiff residual.
+        Also converged when the residual is within 100 tol and either the Newton update's
+        infinity norm falls below this or the residual stagnates (it fell by less than
+        ``STAGNATION``): the round-off floor of a stiff residual.
     scale : array or float
         Weights that put r in the units the tolerance is stated in.
 
@@ -118,8 +123,8 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
                 r_trial, jac_trial = system(trial)
                 merit_trial, stalled = _merit(r_trial, scale), 0
         x, r, jac, merit = trial, r_trial, jac_trial, merit_trial
-        norm = _norm(r * scale)
-        if _norm(dx) <= step_tol and norm <= 100.0 * tol:
+        previous, norm = norm, _norm(r * scale)
+        if norm <= 100.0 * tol and (_norm(dx) <= step_tol or norm > STAGNATION * previous):
             return NewtonResult(x, it, norm, True)
     return NewtonResult(x, options.max_iterations, norm, norm <= tol)
 

@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 
 from .beam import DiscreteBeam
 from .constraints import Constraints
+from . import coupling, newton
 from .contact import (ContactSet, HalfPlane, Obstacle, Polyline, PolynomialCurve,
                       closest_on_polyline, impact_reset, tangent_of)
 from .errors import ConvergenceError
@@ -67,6 +68,28 @@ PHASE_NUMBER = {HELD: 1, RELEASE: 2, FLIGHT: 3, REST: 3}
 MAX_HALVINGS = 6
 #: Depth of the thumb's contact surface, m: a node further below it has passed the thumb.
 THUMB_DEPTH = 5e-3
+#: Largest depth (m) a card-card contact may end a step with before it is halved.
+CONTACT_TOLERANCE = 2e-6
+#: Passes of the active sets (obstacles and cards) within one step.
+ACTIVE_SET_ITERATIONS = 16
+
+
+def _components(cards: list[int], links: coupling.CardContacts) -> list[list[int]]:
+    """The cards (deck indices) in sets joined by card-card contacts."""
+    parent = {k: k for k in cards}
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    for a, b in zip(links.a.tolist(), links.b.tolist()):
+        if a in parent and b in parent:
+            parent[root(a)] = root(b)
+    groups: dict[int, list[int]] = {}
+    for k in cards:
+        groups.setdefault(root(k), []).append(k)
+    return list(groups.values())
 
 
 class SpringError(RuntimeError):
@@ -101,17 +124,6 @@ class QuadraticDrag:
         return NodeForce(force, None, dv)
 
 
-@dataclass(frozen=True)
-class ConstantForce:
-    """A given force on each node (N, 2) in N, constant over a step (what a card's contacts
-    push back on the cards they touch)."""
-
-    force: Array
-
-    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
-        return NodeForce(self.force)
-
-
 def _pulse(force: Array, duration: float):
     """A sin^2 pulse of peak ``force`` (N) lasting ``duration`` (s): smooth, so it does not
     ring the axial modes."""
@@ -130,7 +142,10 @@ def _pulse(force: Array, duration: float):
 class Budget:
     """Energy budget of one card, J. ``hand`` is the work the hand did on the card (the
     input); the dissipation entries are energy removed (positive) by each mechanism;
-    ``numerical`` is what implicit Euler itself removes after the card has landed."""
+    ``numerical`` is what implicit Euler itself removes after the card has landed;
+    ``exchange`` is the energy other cards passed to this one through contact (their
+    work on it, less its share of what their contact dissipated): it sums to zero over
+    the deck."""
 
     initial: float = 0.0
     hand: float = 0.0
@@ -139,6 +154,7 @@ class Budget:
     friction: float = 0.0
     contact: float = 0.0
     numerical: float = 0.0
+    exchange: float = 0.0
     kinetic: float = 0.0
     elastic: float = 0.0
     gravitational: float = 0.0
@@ -154,14 +170,15 @@ class Budget:
 
     @property
     def residual(self) -> float:
-        """total - initial - hand + dissipated, J: zero for a closed budget."""
-        return self.total - self.initial - self.hand + self.dissipated
+        """total - initial - hand - exchange + dissipated, J: zero for a closed budget."""
+        return self.total - self.initial - self.hand - self.exchange + self.dissipated
 
     def as_dict(self) -> dict[str, float]:
         return {"initial": self.initial, "hand_work": self.hand, "kinetic": self.kinetic,
                 "elastic": self.elastic, "gravitational": self.gravitational,
                 "damping": self.damping, "drag": self.drag, "friction": self.friction,
-                "contact": self.contact, "numerical": self.numerical, "residual": self.residual}
+                "contact": self.contact, "numerical": self.numerical, "exchange": self.exchange,
+                "residual": self.residual}
 
     def copy(self) -> "Budget":
         return Budget(**{k: getattr(self, k) for k in self.__dataclass_fields__})
@@ -249,7 +266,7 @@ class SpringResult:
     unresolved_steps: int = 0
 
     ENERGY_COLUMNS = ("kinetic", "elastic", "gravitational", "initial", "hand", "damping",
-                      "drag", "friction", "contact", "numerical")
+                      "drag", "friction", "contact", "numerical", "exchange")
 
     @property
     def input_work(self) -> float:
@@ -303,6 +320,7 @@ class _Card:
     awake: bool = False
     landed: bool = False
     quiet_since: float | None = None      # release: no hand contact since; flight: slow since
+    unbalanced: float = np.inf            # N, largest m |dv| / dt of the last step
 
 
 @dataclass
@@ -318,6 +336,8 @@ class _Trial:
     resolved: bool
     impulse: Array
     midpoint: bool = True
+    card_reset: float = 0.0    # J, kinetic energy change of the card-card impact reset
+    next_contacts: ContactSet | None = None
 
 
 class CardSpring:
@@ -576,88 +596,185 @@ class CardSpring:
             budget.friction -= dt * float(np.sum(rt[act] * np.einsum("na,na->n", t, v)[act]))
         for f in trial.friction_force.values():
             budget.friction -= work(f)
-        en, et = trial.extra
-        budget.contact -= work(en)
-        budget.friction -= work(et)
+        # card-card forces (trial.extra) are booked by _exchange
         # base constraints (fingers and roller of a held card): their reaction on nodes
         # without contacts; the hand does no work through them
         budget.hand += work(np.where(held[:, None], 0.0, reaction))
         budget.contact -= trial.reset_normal
 
     # -- phases II and III ---------------------------------------------------------------------
-    def _obstacles(self, c: _Card, cards: list[_Card], latest: dict[int, State],
-                   frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
+    def _obstacles(self, c: _Card, frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
+        """What holds card ``c`` by mass modification: the ground, the thumb, behind the
+        last card the frozen stack and, behind a held card, the next card if it is held
+        still (moving cards are coupled instead, :mod:`debspring.coupling`)."""
         obs: dict[str, Obstacle] = {"ground": self.ground, "thumb": self.thumb}
         if c.index in frozen:
             obs["stack"] = frozen[c.index]
-        q = latest[c.index].positions
-        lo, hi = q.min(axis=0), q.max(axis=0)
-        margin = 2.0 * self.contact_thickness + self._reach(c, latest)
-        for o in cards:
-            if o.index == c.index or self._contact_owner(c, o) is not c:
-                continue
-            s = latest[o.index]
-            olo, ohi = s.positions.min(axis=0), s.positions.max(axis=0)
-            if np.all(olo <= hi + margin) and np.all(lo - margin <= ohi):
-                obs[f"card{o.index}"] = Polyline(f"card{o.index}", o.index, s.positions,
-                                                 s.velocities, self.contact_thickness,
-                                                 self.scene.deck.card_friction)
+        behind = self._cards[c.index + 1] if c.index + 1 < len(self._cards) else None
+        if c.phase == HELD and behind is not None and behind.phase == HELD and not behind.awake:
+            # the card behind a held card is held still by the hand and the deck: an
+            # obstacle (its reaction goes to the hand), so a push does not run down the deck
+            q = behind.state.positions
+            obs[f"card{behind.index}"] = Polyline(f"card{behind.index}", behind.index, q,
+                                                  np.zeros_like(q), self.contact_thickness,
+                                                  self.scene.deck.card_friction)
         return obs
-
-    @staticmethod
-    def _contact_owner(a: _Card, b: _Card) -> _Card:
-        """The card whose nodes carry the contact constraint between ``a`` and ``b``; the
-        other feels the reaction as an external force. Counting one face-to-face contact
-        from both sides would feed each card's reaction back into the other. The owner is
-        the moving card when only one moves, else the later card of the deck (it lands on
-        the earlier ones)."""
-        still = (HELD, REST)
-        if (a.phase in still) != (b.phase in still):
-            return b if a.phase in still else a
-        return a if a.index > b.index else b
-
-    def _reach(self, c: _Card, latest: dict[int, State]) -> float:
-        return float(np.max(np.linalg.norm(latest[c.index].velocities, axis=1))) * self.dt_max
 
     def _forces(self, c: _Card) -> list:
         return self._held_forces(c.hand, c.damping)
 
-    def _step_card(self, c: _Card, dt: float, obstacles: dict[str, Obstacle],
-                   extra: tuple[Array, Array]) -> tuple[_Trial, System]:
-        """One step of card ``c`` with its active set and friction loads iterated to
-        consistency."""
-        s0 = c.state
-        contacts = c.contacts.copy()
-        contacts.drop([k for k in contacts.states if k not in obstacles])
-        contacts.prepare(obstacles, s0.positions, dt)
+    def _step_group(self, moving: list[_Card], frozen, dt: float,
+                    links: coupling.CardContacts) -> tuple[dict[int, _Trial], dict[int, System],
+                                                           coupling.CardContacts, dict]:
+        """One step of the moving cards: each against its obstacles by mass modification,
+        cards that touch jointly (:func:`debspring.coupling.joint_solve`), the active sets
+        of both iterated to consistency within the step."""
         masses = self.beam.masses
+        mu = self.scene.deck.card_friction
+        h_c = self.contact_thickness
+        q0 = {c.index: c.state.positions for c in moving}
+        obstacles = {c.index: self._obstacles(c, frozen) for c in moving}
+        sets = {}
+        for c in moving:
+            cs = c.contacts.copy()
+            cs.drop([k for k in cs.states if k not in obstacles[c.index]])
+            cs.prepare(obstacles[c.index], q0[c.index], dt)
+            cs.begin_step()
+            sets[c.index] = cs
         resolved = False
-        contacts.begin_step()
-        for _ in range(12):
-            cons = contacts.constraints(c.base)
-            v_start, de_n = impact_reset(s0.velocities, contacts, masses, obstacles)
-            midpoint = self.midpoint and not c.landed
-            integ = self.integrator if midpoint else self.landing_integrator
-            friction = contacts.friction(obstacles, v_start if midpoint else None)
-            forces = self._forces(c) + list(friction.values()) + [ConstantForce(extra[0] + extra[1])]
-            system = System(self.beam, forces)
-            start = State(s0.t, s0.positions, v_start)
-            step = integ.advance(system, start, dt, cons)
-            s1 = step.state
-            impulse = masses[:, None] * (v_start - s0.velocities) / dt
-            # the slip speed of the friction law: the mean velocity over the step (the end
-            # velocity of a stiff mode alternates in sign under the midpoint rule)
-            v_mean = 0.5 * (v_start + s1.velocities) if midpoint else s1.velocities
-            upd = contacts.update(obstacles, s0.positions, v_start, s1.positions, s1.velocities,
-                                  step.reaction + impulse, dt, v_mean)
-            if not upd.changed and upd.friction_change < 5e-2:
+        banned = coupling.CardContacts.empty()
+        for _ in range(ACTIVE_SET_ITERATIONS):
+            problems, systems, starts, info = {}, {}, {}, {}
+            weights = {}
+            for c in moving:
+                k = c.index
+                cs = sets[k]
+                cons = cs.constraints(c.base)
+                v_start, de_n = impact_reset(c.state.velocities, cs, masses, obstacles[k])
+                starts[k] = v_start
+                weights[k] = cons.weights(masses)
+                # a held card pushed by the released one settles under implicit Euler: the
+                # midpoint rule leaves the stiff modes the push excites ringing
+                midpoint = self.midpoint and not c.landed and c.phase != HELD
+                friction = cs.friction(obstacles[k], v_start if midpoint else None)
+                info[k] = (cons, de_n, midpoint, friction)
+            v_reset = coupling.plastic_reset(starts, weights, links, q0, h_c, dt)
+            for c in moving:
+                k = c.index
+                cons, de_n, midpoint, friction = info[k]
+                integ = self.integrator if midpoint else self.landing_integrator
+                systems[k] = System(self.beam, self._forces(c) + list(friction.values()))
+                start = State(c.state.t, q0[k], v_reset[k], c.state.previous)
+                problems[k] = integ.problem(systems[k], start, dt, cons)
+            steps, joint = self._solve_components(problems, links, mu, h_c)
+            # obstacles: join / leave / friction loads, per card
+            changed = False
+            v_eval, used = {}, {}
+            for c in moving:
+                k = c.index
+                cons, de_n, midpoint, friction = info[k]
+                s1 = steps[k].state
+                impulse = masses[:, None] * (starts[k] - c.state.velocities) / dt
+                v_mean = 0.5 * (v_reset[k] + s1.velocities) if midpoint else s1.velocities
+                v_eval[k] = v_mean
+                used[k] = sets[k].copy()
+                upd = sets[k].update(obstacles[k], q0[k], starts[k], s1.positions, s1.velocities,
+                                     steps[k].reaction + impulse, dt, v_mean)
+                changed |= upd.changed or upd.friction_change >= 5e-2
+            # cards: the multipliers' signs and Coulomb's cone, then new penetrations
+            if len(links):
+                coupling.store_forces(links, mu, joint["force"])
+                _, slip = coupling.relative_velocity(links, v_eval)
+                links, n_changed, left = coupling.apply_rules(links, mu, slip)
+                banned = banned.join(left)
+                changed |= n_changed > 0
+            q1 = {k: s.state.positions for k, s in steps.items()}
+            for a, b in self._pairs(moving, q1):
+                new = coupling.detect(a, b, q0, q1, h_c, links, banned=banned)
+                if len(new):
+                    links = links.join(new)
+                    changed = True
+                    self._lift_off_ground(sets[a], new)
+            if not changed:
                 resolved = True
                 break
-        t, q, v = self._eval_point(s0, s1, v_start, midpoint)
-        ff = {k: f.evaluate(t, q, v, masses).force for k, f in friction.items()}
-        trial = _Trial(s1, contacts, step.reaction, v_start, de_n, friction, ff, extra, resolved,
-                       impulse, midpoint)
-        return trial, system
+        trials = {}
+        for c in moving:
+            k = c.index
+            cons, de_n, midpoint, friction = info[k]
+            s1 = steps[k].state
+            t, q, v = self._eval_point(c.state, s1, v_reset[k], midpoint)
+            ff = {key: f.evaluate(t, q, v, masses).force for key, f in friction.items()}
+            zero = np.zeros_like(q)
+            extra = (joint["normal"].get(k, zero), joint["tangential"].get(k, zero))
+            impulse = masses[:, None] * (starts[k] - c.state.velocities) / dt
+            # the books use the contacts the step was solved with; the next step starts
+            # from the updated ones
+            trials[k] = _Trial(s1, used[k], steps[k].reaction, v_reset[k], de_n, friction, ff,
+                               extra, resolved, impulse, midpoint, next_contacts=sets[k])
+            trials[k].card_reset = 0.5 * float(np.einsum("n,na,na->", masses, v_reset[k], v_reset[k])
+                                               - np.einsum("n,na,na->", masses, starts[k], starts[k]))
+        return trials, systems, links, joint
+
+    def _lift_off_ground(self, contacts: ContactSet, new: coupling.CardContacts) -> None:
+        """A node that lands on another card is held by that card, not by the ground under
+        it: the ground contact it joined in the same trial (through the card) is dropped."""
+        g = contacts.states.get("ground")
+        if g is None:
+            return
+        up = new.normal @ self.ground.normal > 0.7
+        g.mode[new.node[up]] = 0
+
+    def _solve_components(self, problems: dict, links: coupling.CardContacts, mu: float,
+                          thickness: float) -> tuple[dict, dict]:
+        """Solve every set of cards joined by contacts together, lone cards alone; raise
+        ConvergenceError (the world step is halved) when a solve fails."""
+        steps = {}
+        joint = {"force": np.zeros(0), "normal": {}, "tangential": {}}
+        groups = _components(sorted(problems), links)
+        forces = np.zeros(len(coupling.make_rows(links, mu).contact))
+        rows_all = coupling.make_rows(links, mu)
+        for group in groups:
+            if len(group) == 1:
+                k = group[0]
+                p = problems[k]
+                p.extra = None
+                res = newton.solve(p.linearise, p.residual, p.x0, p.tolerance,
+                                   self.integrator.newton_options, step_tol=p.step_tol, scale=p.scale)
+                if not res.converged:
+                    raise ConvergenceError("a card's step did not converge", time=p.state.t,
+                                           dt=p.dt, residual=res.residual)
+                steps[k] = p.finish(res.x, res.iterations)
+                continue
+            mask = links.involving(group)
+            sub = links.take(mask)
+            sol = coupling.joint_solve({k: problems[k] for k in group}, sub, mu, thickness)
+            if sol is None:
+                p = problems[group[0]]
+                raise ConvergenceError(f"the joint step of cards {group} did not converge",
+                                       time=p.state.t, dt=p.dt, residual=float("inf"))
+            for k in group:
+                steps[k] = problems[k].finish(sol.x[k], sol.iterations)
+                joint["normal"][k] = sol.normal[k]
+                joint["tangential"][k] = sol.tangential[k]
+            # the group's multipliers back in the order of all rows
+            forces[np.isin(rows_all.contact, np.flatnonzero(mask))] = sol.force
+        joint["force"] = forces
+        return steps, joint
+
+    def _pairs(self, moving: list[_Card], positions: dict[int, Array]) -> list[tuple[int, int]]:
+        """Ordered pairs (a, b) of moving cards whose boxes overlap within two contact
+        thicknesses: the nodes of a are checked against the face of b, and the other way."""
+        out = []
+        idx = [c.index for c in moving]
+        boxes = {k: (positions[k].min(axis=0), positions[k].max(axis=0)) for k in idx}
+        margin = 2.0 * self.contact_thickness
+        for x, a in enumerate(idx):
+            for b in idx[x + 1:]:
+                (alo, ahi), (blo, bhi) = boxes[a], boxes[b]
+                if np.all(alo <= bhi + margin) and np.all(blo <= ahi + margin):
+                    out += [(a, b), (b, a)]
+        return out
 
     def run(self) -> SpringResult:
         """Run the scene; raises :class:`SpringError` (with the partial result) on failure."""
@@ -713,6 +830,8 @@ class CardSpring:
         for c in cards:
             c.hand = PDHand(c.hand.node, c.hand.top, c.hand.axis, c.hand.target, c.hand.feed_forward,
                             c.hand.kp, c.hand.kd, 0.0)
+        self.links = coupling.CardContacts.empty()
+        self._cards = cards
         result = self._loop(cards, frozen, phase_one, t0)
         result.wall_time = time.perf_counter() - start_wall
         return result
@@ -794,27 +913,9 @@ class CardSpring:
         if any(c.phase == RELEASE for c in cards):
             return sc.release.dt
         dt = sc.flight.dt
-        moving = [c for c in cards if c.phase == FLIGHT]
         if any(c.phase == HELD and c.awake for c in cards):
             dt = min(dt, sc.hand.dt)
-        if moving:
-            vmax = max(float(np.max(np.linalg.norm(c.state.velocities, axis=1))) for c in moving)
-            if self._near_cards(moving, cards):
-                dt = min(dt, 0.5 * self.contact_thickness / max(vmax, 1e-9))
-            dt = max(dt, 0.1 * sc.release.dt)
         return dt
-
-    def _near_cards(self, moving: list[_Card], cards: list[_Card]) -> bool:
-        margin = 2.0 * self.contact_thickness + 0.01
-        for c in moving:
-            lo, hi = c.state.positions.min(axis=0), c.state.positions.max(axis=0)
-            for o in cards:
-                if o is c:
-                    continue
-                olo, ohi = o.state.positions.min(axis=0), o.state.positions.max(axis=0)
-                if np.all(olo <= hi + margin) and np.all(lo - margin <= ohi):
-                    return True
-        return False
 
     def _advance_world(self, cards: list[_Card], frozen, dt: float, depth: int = 0) -> None:
         """A world step of ``dt`` (s), split in halves while Newton fails."""
@@ -828,28 +929,119 @@ class CardSpring:
                 for c in cards:
                     c.state = State(c.state.t, c.state.positions, c.state.velocities)
 
-    def _world_step(self, cards: list[_Card], frozen, dt: float) -> None:
-        """Step every moving card once, in deck order, each against the others at their
-        latest positions (already stepped cards at their new ones)."""
+    def _wake(self, cards: list[_Card], dt: float) -> None:
+        """Wake a card held still in the hand or lying at rest when a moving card comes
+        within reach of it in this step (it is then simulated and pushed back)."""
         moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
-        latest = {c.index: c.state for c in cards}
-        zero = (np.zeros((self.beam.n_nodes, 2)), np.zeros((self.beam.n_nodes, 2)))
-        results = []
+        for c in cards:
+            if c in moving:
+                continue
+            q = c.state.positions
+            for o in moving:
+                if c.phase == HELD and (o.phase == HELD or o.index != c.index - 1):
+                    # a held card is pushed by the card in front of it only; behind a held
+                    # card it is that card's obstacle (_obstacles)
+                    continue
+                p = o.state.positions
+                reach = 2.0 * dt * float(np.max(np.linalg.norm(o.state.velocities, axis=1))) + \
+                    self.contact_thickness
+                if not (np.all(p.min(axis=0) <= q.max(axis=0) + reach)
+                        and np.all(q.min(axis=0) <= p.max(axis=0) + reach)):
+                    continue
+                gap = min(self._gap(p, q, self.contact_thickness), self._gap(q, p, self.contact_thickness))
+                if gap < reach - self.contact_thickness:
+                    if c.phase == REST:
+                        c.phase = FLIGHT
+                        c.quiet_since = None
+                    c.awake = True
+                    break
+
+    def _wake_touched(self, cards: list[_Card], trials: dict[int, _Trial]) -> bool:
+        """Wake the still cards that a trial step's end positions penetrate."""
+        woke = False
+        for c in cards:
+            if c.index in trials:
+                continue
+            q = c.state.positions
+            for k, tr in trials.items():
+                if c.phase == HELD and (self._cards[k].phase == HELD or k != c.index - 1):
+                    continue
+                p = tr.state.positions
+                if not (np.all(p.min(axis=0) <= q.max(axis=0) + self.contact_thickness)
+                        and np.all(q.min(axis=0) <= p.max(axis=0) + self.contact_thickness)):
+                    continue
+                if min(self._gap(p, q, self.contact_thickness), self._gap(q, p, self.contact_thickness)) < 0.0:
+                    if c.phase == REST:
+                        c.phase = FLIGHT
+                        c.quiet_since = None
+                    c.awake = True
+                    woke = True
+                    break
+        return woke
+
+    def _world_step(self, cards: list[_Card], frozen, dt: float) -> None:
+        """Step every moving card once, the cards that touch each other jointly."""
+        self._wake(cards, dt)
+        for _ in range(len(cards)):
+            moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
+            idx = {c.index for c in moving}
+            q0 = {c.index: c.state.positions for c in moving}
+            links = self.links.take(self.links.involving(idx)) if len(self.links) else self.links
+            links = coupling.refresh(links, q0)
+            trials, systems, links, _ = self._step_group(moving, frozen, dt, links)
+            # a still card the step ran into joins it, and the step is taken again
+            if not self._wake_touched(cards, trials):
+                break
+        # the rows hold the gap to first order in the step; a deeper end (cards turning
+        # fast at an impact) halves the step
+        depth = coupling.depth(links, {k: tr.state.positions for k, tr in trials.items()},
+                               self.contact_thickness)
+        if depth > CONTACT_TOLERANCE:
+            t0 = moving[0].state.t
+            raise ConvergenceError(f"card contact {depth:.3g} m deep at the end of the step",
+                                   time=t0, dt=dt, residual=depth)
         for c in moving:
-            obs = self._obstacles(c, cards, latest, frozen)
-            trial, system = self._step_card(c, dt, obs, zero)
-            latest[c.index] = trial.state
-            results.append((c, trial, system))
-        for c, trial, system in results:
+            trial = trials[c.index]
             hand_forces = (c.hand,) if c.hand is not None else ()
-            self._account(c.summary.budget, system, c.state, trial.state, trial.v_start,
+            self._account(c.summary.budget, systems[c.index], c.state, trial.state, trial.v_start,
                           trial.reaction, dt, hand_forces=hand_forces, trial=trial,
                           midpoint=trial.midpoint)
+        self._exchange(moving, trials, links, dt)
+        for c in moving:
+            trial = trials[c.index]
+            dv = trial.state.velocities - c.state.velocities
+            c.unbalanced = float(np.max(np.linalg.norm(self.beam.masses[:, None] * dv, axis=1))) / dt
             c.state = trial.state
-            c.contacts = trial.contacts
+            c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
             if not trial.resolved:
                 self.stats["unresolved"] += 1
+        self.links = links
         self.stats["steps"] += 1
+
+    def _exchange(self, moving: list[_Card], trials: dict[int, _Trial],
+                  links: coupling.CardContacts, dt: float) -> None:
+        """Book the card-card contact forces: what they do on each card is energy moved
+        between cards (``exchange``), less an equal share of what they dissipate overall
+        (``contact``: the plastic normal impacts; ``friction``)."""
+        start = {c.index: c.state for c in moving}
+        # every card that card-card forces acted on in the last solve (the contacts may
+        # have changed since, so not by the final components)
+        pool = [k for k, tr in trials.items() if np.any(tr.extra[0]) or np.any(tr.extra[1])
+                or tr.card_reset != 0.0]
+        for group in ([pool] if pool else []):
+            work = {}
+            for k in group:
+                tr = trials[k]
+                _, _, v = self._eval_point(start[k], tr.state, tr.v_start, tr.midpoint)
+                en, et = tr.extra
+                work[k] = (dt * float(np.einsum("na,na->", en, v)),
+                           dt * float(np.einsum("na,na->", et, v)), tr.card_reset)
+            for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
+                lost = -sum(w[part] for w in work.values())
+                for k in group:
+                    b = next(c for c in moving if c.index == k).summary.budget
+                    b.exchange += work[k][part] + lost / len(group)
+                    setattr(b, name, getattr(b, name) + lost / len(group))
 
     def _worst_card_gap(self, cards: list[_Card], latest: dict[int, State], moving) -> float:
         worst = np.inf
@@ -885,8 +1077,8 @@ class CardSpring:
             s = c.summary
             speed = np.linalg.norm(c.state.velocities, axis=1)
             if c.phase == RELEASE:
-                keys = {"thumb"} | ({c.stack_key} if c.stack_key else set())
-                if c.contacts.any_active(keys):
+                behind = c.stack_key == "stack" and c.contacts.any_active({"stack"})
+                if c.contacts.any_active({"thumb"}) or behind or self._touches(c.index, c.index + 1):
                     c.quiet_since = None
                 elif c.quiet_since is None:
                     c.quiet_since = t
@@ -905,7 +1097,7 @@ class CardSpring:
                     s.first_ground_time = t
                     s.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
             if c.phase == FLIGHT:
-                touching = c.contacts.any_active()
+                touching = c.contacts.any_active() or self._touches(c.index)
                 if touching and float(speed.max()) < sc.flight.rest_speed:
                     if c.quiet_since is None:
                         c.quiet_since = t
@@ -914,8 +1106,11 @@ class CardSpring:
                 else:
                     c.quiet_since = None
             elif c.phase == HELD and c.awake:
-                system = System(self.beam, self._forces(c))
-                if self._in_equilibrium(system, c.state, c.base):
+                # pressed against the card behind, the forces of the hand alone do not
+                # balance: the out-of-balance force is the step's m dv/dt
+                h = self.scene.hand
+                slow = float(np.max(np.linalg.norm(c.state.velocities, axis=1))) <= h.equilibrium_speed
+                if slow and c.unbalanced <= h.equilibrium_force:
                     c.awake = False
                     c.state = State(c.state.t, c.state.positions, np.zeros_like(c.state.velocities))
                     self._settle_energy(c, "damping")
@@ -927,6 +1122,13 @@ class CardSpring:
                     t >= prev.summary.release_time + sc.deck.release_interval - 1e-12:
                 self._release(c, t)
                 break
+
+    def _touches(self, i: int, j: int | None = None) -> bool:
+        """Whether card i is in contact with card j (None: with any card)."""
+        a, b = self.links.a, self.links.b
+        if j is None:
+            return bool(np.any((a == i) | (b == i)))
+        return bool(np.any(((a == i) & (b == j)) | ((a == j) & (b == i))))
 
     def _rest(self, c: _Card, t: float) -> None:
         s = c.summary

@@ -86,14 +86,15 @@ def test_impossible_scenes_fail_before_anything_runs(change, match, monkeypatch)
 def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     """A Newton failure in flight: SpringError with the time and the phase, files kept."""
     from debspring import spring as S
-    orig = S.CardSpring._step_card
+    orig = S.CardSpring._step_group
 
-    def failing(self, c, dt, obs, extra):
+    def failing(self, moving, frozen, dt, links):
+        c = moving[0]
         if c.state.t > c.summary.release_time + 0.05:
             raise ConvergenceError("forced failure", time=c.state.t, dt=dt, residual=1.0)
-        return orig(self, c, dt, obs, extra)
+        return orig(self, moving, frozen, dt, links)
 
-    monkeypatch.setattr(S.CardSpring, "_step_card", failing)
+    monkeypatch.setattr(S.CardSpring, "_step_group", failing)
     with pytest.raises(SpringError) as e:
         card_spring(Scene().replace(deck={"n_cards": 1}, **SMALL), out=tmp_path)
     assert "phase 3" in str(e.value) and e.value.time > 0.2

@@ -1,0 +1,495 @@
+"""Two-way card-card contact: one implicit step of every card that touches another.
+
+A card's own constraints (fingers, thumb roller, ground, thumb, frozen stack) are obstacles
+with a prescribed motion, enforced by mass modification inside its own banded Newton solve
+(:mod:`debspring.constraints`). Two cards pushing on each other cannot be written that
+way: each moves the other. Their contact is a constraint between the unknowns of both, so
+the touching cards are stepped together, with Lagrange multipliers.
+
+Rows. A contact holds node i of card a against the segment (j, j+1) of card b at the
+parameter t of the closest point, along the unit normal n of that segment on the side the
+node came from (the side is kept from the contact's first step, so a node that went
+through the card in one step is pushed back, not out of the far face). With each card's
+own scheme, q1 = q_end_base + beta_end h v1, the end-of-step gap is linear in the
+end-of-step velocities, and the row
+
+    n . (q1_a[i] - (1 - t) q1_b[j] - t q1_b[j+1]) = thickness
+
+puts the node exactly on the other card's face at the end of the step (node-to-segment
+contact, Wriggers 2006, "Computational Contact Mechanics", sec. 4.3 and 9.3).
+
+Friction (Coulomb, coefficient mu), exact stick and slip: a sticking contact has a second
+row along the tangent tau, tau . (relative displacement over the step) = 0 (the node keeps
+its material point on b); a slipping one has no tangential row and its normal multiplier
+acts along n + mu s tau, the friction force mu lambda_n opposing the slip s. After each
+solve a stick turns to slip where |lambda_t| > mu lambda_n, and a slip to stick where
+the force it assumed would drive the slip instead of resisting it (the active-set form of
+Coulomb's law; Alart & Curnier 1991, Wriggers 2006 sec. 5.2).
+
+Forces. The multiplier lambda (N) of a row with force direction d pushes node i of a with
+lambda d and the nodes j, j+1 of b with -(1 - t) lambda d and -t lambda d: equal and
+opposite, so the joint step conserves linear momentum.
+
+Joint Newton. With F_k(x_k, lambda) = r_k(x_k) - gh S_k D_k^T lambda the mass-modified
+residual of card k (:class:`~debspring.integrators.StepProblem`) and G(x) = A x - c the
+rows, each iteration solves
+
+    J_k dx_k - gh S_k D_k^T dlambda = -F_k,      sum_k A_k dx_k = -G
+
+by the Schur complement on the multipliers (Nocedal & Wright 2006, sec. 16.2): one banded
+LU of each J_k with the right-hand sides [-F_k, gh S_k D_k^T], then the small dense system
+(sum_k A_k J_k^-1 gh S_k D_k^T) dlambda = -G - sum_k A_k J_k^-1 (-F_k). The band of every
+card is kept; the coupling costs one back-substitution per row. Two faces in contact
+give near-duplicate rows from both sides (node i of a on b and node i of b on a); a
+relative compliance of 1e-9 on the diagonal of the Schur system shares the load between
+them instead of failing on the rank defect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from . import newton
+from .banded import HALF_BANDWIDTH
+from .contact import closest_on_polyline, tangent_of
+from .integrators import StepProblem
+
+Array = NDArray[np.float64]
+Index = NDArray[np.int64]
+
+_GBSV = scipy.linalg.get_lapack_funcs("gbsv", dtype=np.float64)
+#: Relative compliance on the Schur diagonal (see the module docstring).
+COMPLIANCE = 1e-9
+#: Joint Newton iteration cap; past it the step fails and the scene halves it.
+MAX_ITERATIONS = 30
+
+
+@dataclass
+class CardContacts:
+    """Active card-card contacts, one entry per (node i of card a, card b).
+
+    ``a``, ``b``: deck indices of the cards; ``node``: i; ``segment``, ``weight``: j and t
+    of the closest point on b; ``normal`` (m, 2) on the node's side; ``side`` (m,) +-1 the
+    node's side of b's segment left normal; ``stick`` (m,) bool; ``slip`` (m,) +-1 the
+    direction along tau of the friction force on a when slipping; ``force_n``,
+    ``force_t`` (m,) the last multipliers, N; ``fresh`` (m,) joined in this step;
+    ``switches`` (m,) stick/slip changes in this step.
+    """
+
+    a: Index
+    node: Index
+    b: Index
+    segment: Index
+    weight: Array
+    normal: Array
+    side: Array
+    stick: NDArray[np.bool_]
+    slip: Array
+    force_n: Array
+    force_t: Array
+    fresh: NDArray[np.bool_]
+    switches: Index
+
+    @classmethod
+    def empty(cls) -> CardContacts:
+        i, f = np.zeros(0, np.int64), np.zeros(0)
+        return cls(i, i, i, i, f, np.zeros((0, 2)), f, np.zeros(0, bool), f, f, f,
+                   np.zeros(0, bool), i)
+
+    def __len__(self) -> int:
+        return len(self.a)
+
+    def take(self, mask) -> CardContacts:
+        """The contacts where ``mask`` (bool or index array) selects."""
+        return CardContacts(*(np.array(getattr(self, f.name)[mask]) for f in fields(self)))
+
+    def join(self, other: CardContacts) -> CardContacts:
+        """These contacts followed by ``other``."""
+        return CardContacts(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)])
+                              for f in fields(self)))
+
+    def involving(self, cards) -> NDArray[np.bool_]:
+        """Contacts whose both cards are in ``cards``."""
+        c = np.asarray(sorted(cards))
+        return np.isin(self.a, c) & np.isin(self.b, c)
+
+
+def _left_normals(chain: Array, segment: Index) -> Array:
+    seg = chain[segment + 1] - chain[segment]
+    left = np.stack([-seg[:, 1], seg[:, 0]], axis=1)
+    return left / np.linalg.norm(left, axis=1, keepdims=True)
+
+
+def _normals(chain: Array, points: Array, closest: Array, segment: Index, side: Array) -> Array:
+    """Contact normals: over the face, the segment's normal on the node's ``side``; past
+    an end of the card, the direction from the end (the rounded edge of the capsule)."""
+    normal = side[:, None] * _left_normals(chain, segment)
+    cap = ~_inside(chain, points, segment)
+    if cap.any():
+        rel = points[cap] - closest[cap]
+        dist = np.linalg.norm(rel, axis=1, keepdims=True)
+        normal[cap] = np.where(dist > 1e-12, rel / np.where(dist > 0, dist, 1.0), normal[cap])
+    return normal
+
+
+def _inside(chain: Array, points: Array, segment: Index) -> NDArray[np.bool_]:
+    """Whether each point projects onto the chain and not past one of its two ends (a
+    node beyond the end of a card is not over its face)."""
+    n = len(chain)
+    d0 = chain[1] - chain[0]
+    d1 = chain[-1] - chain[-2]
+    past_start = (segment == 0) & (np.einsum("ma,a->m", points - chain[0], d0) < 0.0)
+    past_end = (segment == n - 2) & (np.einsum("ma,a->m", points - chain[-1], d1) > 0.0)
+    return ~(past_start | past_end)
+
+
+def refresh(contacts: CardContacts, positions: dict[int, Array]) -> CardContacts:
+    """Closest points and normals of the persisting contacts at the start of a step
+    (positions by deck index, (N, 2) in m). Multipliers, stick/slip and side are kept."""
+    if not len(contacts):
+        return contacts
+    out = contacts.take(np.arange(len(contacts)))
+    for a, b in set(zip(out.a.tolist(), out.b.tolist())):
+        m = np.flatnonzero((out.a == a) & (out.b == b))
+        pts = positions[a][out.node[m]]
+        chain = positions[b]
+        _, closest, j, t = closest_on_polyline(pts, chain)
+        out.segment[m], out.weight[m] = j, t
+        out.normal[m] = _normals(chain, pts, closest, j, out.side[m])
+    out.fresh[:] = False
+    out.switches[:] = 0
+    return out
+
+
+def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
+           existing: CardContacts, tolerance: float = 1e-12,
+           banned: CardContacts | None = None) -> CardContacts:
+    """New contacts of the nodes of card a with card b: the nodes whose end-of-step
+    position q1 lies closer than ``thickness`` (m) to b's face on the side of b where the
+    node was at the start (q0), or beyond it, and which are not in contact yet (neither
+    themselves nor as the face of a contact of b's nodes on a)."""
+    pts1 = q1[a]
+    chain1 = q1[b]
+    dist, _, j, t = closest_on_polyline(pts1, chain1)
+    near = dist < thickness * 4.0 + np.linalg.norm(pts1 - q0[a], axis=1) + \
+        np.max(np.linalg.norm(chain1 - q0[b], axis=1))
+    taken = existing.node[(existing.a == a) & (existing.b == b)]
+    near[taken] = False
+    if banned is not None and len(banned):
+        near[banned.node[(banned.a == a) & (banned.b == b)]] = False
+    # the face node nearest a contact of b's nodes on a's face is coupled to b already: a
+    # second row the other way would be redundant (and contradict the first where the
+    # faces cross at an angle)
+    back = (existing.a == b) & (existing.b == a)
+    nearer = existing.segment[back] + (existing.weight[back] >= 0.5)
+    near[nearer] = False
+    idx = np.flatnonzero(near)
+    if not idx.size:
+        return CardContacts.empty()
+    j, t = j[idx], t[idx]
+    chain0 = q0[b]
+    p0 = (1.0 - t)[:, None] * chain0[j] + t[:, None] * chain0[j + 1]
+    side = np.sign(np.einsum("ma,ma->m", q0[a][idx] - p0, _left_normals(chain0, j)))
+    side[side == 0.0] = 1.0
+    p1 = (1.0 - t)[:, None] * chain1[j] + t[:, None] * chain1[j + 1]
+    normal = _normals(chain1, pts1[idx], p1, j, side)
+    gap = np.einsum("ma,ma->m", pts1[idx] - p1, normal) - thickness
+    hit = gap < -tolerance
+    m = int(hit.sum())
+    if not m:
+        return CardContacts.empty()
+    ones = np.ones(m, np.int64)
+    return CardContacts(a * ones, idx[hit], b * ones, j[hit], t[hit], normal[hit], side[hit],
+                        np.ones(m, bool), np.ones(m), np.zeros(m), np.zeros(m),
+                        np.ones(m, bool), np.zeros(m, np.int64))
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Constraint rows of a set of contacts: ``contact`` index of each row, ``tangential``
+    (bool), coefficient direction ``e`` (R, 2) and force direction ``d`` (R, 2)."""
+
+    contact: Index
+    tangential: NDArray[np.bool_]
+    e: Array
+    d: Array
+
+
+def make_rows(contacts: CardContacts, friction: float) -> Rows:
+    """A normal row per contact (force along n, or n + mu s tau when slipping) and a
+    tangential row per sticking contact (only with friction > 0)."""
+    m = len(contacts)
+    n = contacts.normal
+    tau = tangent_of(n) if m else np.zeros((0, 2))
+    stick = contacts.stick & (friction > 0.0)
+    slipping = ~stick & (friction > 0.0)
+    d_normal = n + (friction * contacts.slip * slipping)[:, None] * tau
+    ts = np.flatnonzero(stick)
+    return Rows(np.concatenate([np.arange(m), ts]),
+                np.concatenate([np.zeros(m, bool), np.ones(len(ts), bool)]),
+                np.concatenate([n, tau[ts]]), np.concatenate([d_normal, tau[ts]]))
+
+
+def _row_matrix(contacts: CardContacts, rows: Rows, direction: Array, card: int, n_nodes: int,
+                scale: float = 1.0) -> Array:
+    """(R, 2N) matrix of ``direction`` rows on the DOFs of ``card``: +direction at node i
+    where the card is a, -(1 - t) and -t times it at j, j + 1 where it is b."""
+    out = np.zeros((len(rows.contact), n_nodes, 2))
+    c = rows.contact
+    r = np.arange(len(c))
+    on_a = contacts.a[c] == card
+    on_b = contacts.b[c] == card
+    out[r[on_a], contacts.node[c[on_a]]] += scale * direction[on_a]
+    ra, cb = r[on_b], c[on_b]
+    w = contacts.weight[cb][:, None]
+    np.add.at(out, (ra, contacts.segment[cb]), -scale * (1.0 - w) * direction[on_b])
+    np.add.at(out, (ra, contacts.segment[cb] + 1), -scale * w * direction[on_b])
+    return out.reshape(len(c), 2 * n_nodes)
+
+
+def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Array]) -> Array:
+    """e_r . (x_a[i] - (1 - t) x_b[j] - t x_b[j + 1]) of a per-node field x of each card
+    (by deck index), one value per row (R,)."""
+    c = rows.contact
+    xa = np.zeros((len(c), 2))
+    xb = np.zeros((len(c), 2))
+    for k, x in fields_by_card.items():
+        on_a = contacts.a[c] == k
+        xa[on_a] = x[contacts.node[c[on_a]]]
+        on_b = contacts.b[c] == k
+        cb = c[on_b]
+        t = contacts.weight[cb][:, None]
+        j = contacts.segment[cb]
+        xb[on_b] = (1.0 - t) * x[j] + t * x[j + 1]
+    return np.einsum("ra,ra->r", rows.e, xa - xb)
+
+
+@dataclass
+class JointSolution:
+    """A converged joint step: the solution ``x`` of each card's problem (by deck index),
+    the row multipliers ``force`` (R,) in N, the contact force on each card's nodes
+    (N, 2) split into its ``normal`` and ``tangential`` (friction) parts, and the number of
+    ``iterations``."""
+
+    x: dict[int, Array]
+    force: Array
+    normal: dict[int, Array]
+    tangential: dict[int, Array]
+    iterations: int
+
+
+def _project_columns(problem: StepProblem, columns: Array) -> Array:
+    """S applied to each column (2N, R) of node forces."""
+    if not len(problem.held) or not columns.size:
+        return columns
+    cols = columns.reshape(-1, 2, columns.shape[1]).copy()
+    cols[problem.held] = np.einsum("nab,nbr->nar", problem.s_held, cols[problem.held])
+    return cols.reshape(columns.shape)
+
+
+def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
+                thickness: float, max_iterations: int = MAX_ITERATIONS,
+                trace: list | None = None) -> JointSolution | None:
+    """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
+    together with the multipliers of their contact rows; None when it does not converge
+    (the caller halves the step)."""
+    rows = make_rows(contacts, friction)
+    n_rows = len(rows.contact)
+    cards = sorted(problems)
+    A, D = {}, {}
+    q0 = {k: problems[k].state.positions for k in cards}
+    qeb = {k: problems[k].stencil.q_end_base for k in cards}
+    for k in cards:
+        p = problems[k]
+        n = p.system.beam.n_nodes
+        A[k] = _row_matrix(contacts, rows, rows.e, k, n, p.stencil.beta_end)
+        D[k] = _row_matrix(contacts, rows, rows.d, k, n)
+    h = problems[cards[0]].dt
+    # row values: thickness along n, the start's relative position along tau (stick)
+    value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
+    c = (value - _relative(contacts, rows, qeb)) / h
+    x = {k: problems[k].x0.copy() for k in cards}
+    lam = np.zeros(n_rows)
+    c_idx = rows.contact
+    lam[~rows.tangential] = np.maximum(contacts.force_n, 0.0)
+    lam[rows.tangential] = contacts.force_t[c_idx[rows.tangential]]
+    tol: dict[int, float] = {}
+    last: dict[int, float] = {}
+    for it in range(max_iterations + 1):
+        lin = {}
+        done = True
+        for k in cards:
+            p = problems[k]
+            p.extra = (D[k].T @ lam).reshape(-1, 2)
+            r, ab = p.linearise(x[k])
+            norm = float(np.abs(r * p.scale).max())
+            if not np.isfinite(norm):
+                return None
+            if k not in tol:
+                tol[k] = p.tolerance(norm)
+            done &= norm <= tol[k]
+            lin[k] = (r, ab)
+        g = sum(A[k] @ x[k] for k in cards) - c
+        v_scale = max(float(np.max(np.abs(x[k]))) for k in cards)
+        ratio = {k: float(np.abs(lin[k][0] * problems[k].scale).max()) / tol[k] for k in cards}
+        # within 100 tol and no longer falling: the round-off floor (see newton.STAGNATION)
+        stalled = it >= 2 and all(ratio[k] <= 100.0 and ratio[k] > newton.STAGNATION * last[k]
+                                  for k in cards)
+        last = ratio
+        if trace is not None:
+            trace.append(([float(np.abs(lin[k][0] * problems[k].scale).max()) for k in cards],
+                          [tol[k] for k in cards], float(np.max(np.abs(g), initial=0.0)),
+                          lam.copy()))
+        if (done or stalled) and float(np.max(np.abs(g), initial=0.0)) <= 1e-9 * max(v_scale, 1e-6):
+            break
+        if it == max_iterations:
+            return None
+        H = np.zeros((n_rows, n_rows))
+        rhs = -g
+        sol = {}
+        for k in cards:
+            p = problems[k]
+            r, ab = lin[k]
+            cols = _project_columns(p, p.gh * D[k].T)
+            _, _, s, info = _GBSV(HALF_BANDWIDTH, HALF_BANDWIDTH, ab,
+                                  np.column_stack([-r, cols]), overwrite_ab=1)
+            if info != 0 or not np.all(np.isfinite(s)):
+                return None
+            sol[k] = s
+            H += A[k] @ s[:, 1:]
+            rhs = rhs - A[k] @ s[:, 0]
+        diag = np.abs(np.diag(H))
+        H[np.diag_indices(n_rows)] += COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
+        dlam = np.linalg.solve(H, rhs) if n_rows else rhs
+        if trace is not None:
+            trace.append(("H", np.linalg.cond(H), dlam.copy(),
+                          [float(np.abs(sol[k][:, 0]).max()) for k in cards]))
+        for k in cards:
+            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam
+        lam = lam + dlam
+    dn = np.where(rows.tangential[:, None], 0.0, contacts.normal[c_idx] if n_rows else rows.d)
+    normal, tangential = {}, {}
+    for k in cards:
+        n = problems[k].system.beam.n_nodes
+        full = (D[k].T @ lam).reshape(-1, 2)
+        nf = (_row_matrix(contacts, rows, dn, k, n).T @ lam).reshape(-1, 2)
+        normal[k], tangential[k] = nf, full - nf
+        problems[k].extra = full
+    return JointSolution(x, lam, normal, tangential, it)
+
+
+def store_forces(contacts: CardContacts, friction: float, lam: Array) -> None:
+    """Keep the multipliers of a solve on the contacts (normal, and tangential of the
+    sticking ones)."""
+    rows = make_rows(contacts, friction)
+    contacts.force_n[:] = lam[~rows.tangential]
+    contacts.force_t[:] = 0.0
+    contacts.force_t[rows.contact[rows.tangential]] = lam[rows.tangential]
+
+
+def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
+                  contacts: CardContacts, positions: dict[int, Array], thickness: float,
+                  dt: float) -> dict[int, Array]:
+    """Start-of-step velocities with the approach of every contact cancelled by equal and
+    opposite impulses: the relative normal velocity becomes -gap/dt (the step then closes
+    the gap exactly), a perfectly plastic impact (Moreau 1988). Only compressive impulses
+    are applied. ``weights`` are each card's modified inverse masses W = S/m (N, 2, 2) in
+    1/kg, so a node the hand or the ground holds is not moved along its constraint."""
+    out = {k: v.copy() for k, v in velocities.items()}
+    if not len(contacts):
+        return out
+    rows = make_rows(contacts, 0.0)
+    gap = _relative(contacts, rows, positions) - thickness
+    target = -gap / dt
+    active = np.ones(len(rows.contact), bool)
+    cards = sorted(velocities)
+    for _ in range(4):
+        sub = Rows(rows.contact[active], rows.tangential[active], rows.e[active], rows.d[active])
+        if not len(sub.contact):
+            return out
+        mats = {}
+        H = np.zeros((len(sub.contact),) * 2)
+        for k in cards:
+            n = len(velocities[k])
+            Ak = _row_matrix(contacts, sub, sub.e, k, n)
+            WDt = np.einsum("nab,nbr->nar", weights[k], Ak.T.reshape(n, 2, -1)).reshape(2 * n, -1)
+            mats[k] = WDt
+            H += Ak @ WDt
+        diag = np.diag(H).copy()
+        if np.any(diag <= 1e-12 * diag.max(initial=0.0)):
+            # neither side can move along this row (the hand or the ground holds both)
+            idx = np.flatnonzero(active)
+            active[idx[diag <= 1e-12 * diag.max(initial=0.0)]] = False
+            continue
+        rhs = target[active] - _relative(contacts, sub, velocities)
+        H[np.diag_indices(len(rhs))] += COMPLIANCE * float(diag.max())
+        p = np.linalg.solve(H, rhs)
+        if np.all(p >= 0.0):
+            for k in cards:
+                out[k] = velocities[k] + (mats[k] @ p).reshape(-1, 2)
+            return out
+        idx = np.flatnonzero(active)
+        active[idx[p < 0.0]] = False
+    return out
+
+
+def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
+                ) -> tuple[CardContacts, int, CardContacts]:
+    """The active-set rules after a solve: contacts whose normal force turned tensile leave
+    (unless they joined in this step), sticks that need more than mu lambda_n slip, slips
+    whose friction would drive the slip stick (at most two switches a step). ``rel_slip`` (m,) is the
+    relative tangential velocity tau . (v_a - v_b) of each contact over the step, m/s.
+    Returns the new contacts, how many changed, and the fresh contacts that left."""
+    # a contact that joined in this step stays for the step, so the passes end
+    leave = (contacts.force_n < 0.0) & ~contacts.fresh
+    changes = int(leave.sum())
+    banned = contacts.take(np.zeros(len(contacts), bool))
+    if friction > 0.0:
+        may = contacts.switches < 2
+        to_slip = contacts.stick & (np.abs(contacts.force_t) > friction * np.maximum(contacts.force_n, 0.0)) \
+            & may & ~leave
+        contacts.slip[to_slip] = np.sign(contacts.force_t[to_slip])
+        to_stick = ~contacts.stick & (contacts.slip * rel_slip > 0.0) & may & ~leave
+        contacts.stick[to_slip] = False
+        contacts.stick[to_stick] = True
+        contacts.switches[to_slip | to_stick] += 1
+        changes += int(to_slip.sum() + to_stick.sum())
+    return contacts.take(~leave), changes, banned
+
+
+def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> tuple[Array, Array]:
+    """Relative normal and tangential velocity n . (v_a - v_b), tau . (v_a - v_b) of each
+    contact (m,), m/s, for a per-node velocity field of every card."""
+    m = len(contacts)
+    if not m:
+        return np.zeros(0), np.zeros(0)
+    n = contacts.normal
+    rows_n = Rows(np.arange(m), np.zeros(m, bool), n, n)
+    tau = tangent_of(n)
+    rows_t = Rows(np.arange(m), np.zeros(m, bool), tau, tau)
+    return _relative(contacts, rows_n, velocities), _relative(contacts, rows_t, velocities)
+
+
+def penetration(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:
+    """Largest depth (m, >= 0) by which a contact node lies inside the other card's face."""
+    if not len(contacts):
+        return 0.0
+    rows = make_rows(contacts, 0.0)
+    return float(max(0.0, -np.min(_relative(contacts, rows, positions) - thickness)))
+
+
+def depth(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:
+    """Largest depth (m, >= 0) by which a node in contact lies inside the other card: its
+    exact distance to the other card's node chain against ``thickness``."""
+    worst = 0.0
+    for a, b in set(zip(contacts.a.tolist(), contacts.b.tolist())):
+        if a not in positions or b not in positions:
+            continue
+        nodes = contacts.node[(contacts.a == a) & (contacts.b == b)]
+        dist = closest_on_polyline(positions[a][nodes], positions[b])[0]
+        worst = max(worst, float(np.max(thickness - dist)))
+    return worst
