@@ -1,0 +1,74 @@
+"""Two-way card-card contact (debspring.coupling) against the momentum balance of a plastic
+impact: two equal free cards, one falling flat onto the other."""
+
+import numpy as np
+import pytest
+
+from debspring import Card
+from debspring.beam import DiscreteBeam
+from debspring.constraints import Constraints
+from debspring.coupling import CardContacts, depth, detect, joint_solve, plastic_reset
+from debspring.integrators import make_integrator
+from debspring.system import State, System
+
+THICK = 3e-4
+GAP = 2e-4      # m between the faces at the start
+SPEED = 1.0     # m/s, card 0 toward card 1
+DT = 1e-3       # s: card 0 would pass 1 mm, through card 1
+
+
+@pytest.fixture(scope="module", params=["energy-midpoint", "implicit-euler"])
+def impact(request):
+    card = Card.poker()
+    beam = DiscreteBeam.uniform(card, 11)
+    x = beam.arclength - 0.5 * card.length
+    q = {0: np.stack([x, np.full_like(x, THICK + GAP)], axis=1),
+         1: np.stack([x + 0.3 * (x[1] - x[0]), np.zeros_like(x)], axis=1)}
+    v = {0: np.tile([0.0, -SPEED], (len(x), 1)), 1: np.zeros((len(x), 2))}
+    integ = make_integrator(request.param)
+    system = System(beam)
+    free = Constraints(beam.n_nodes)
+    # the trial step without contact, then the contacts it reveals
+    q1 = {k: integ.advance(system, State(0.0, q[k], v[k]), DT).state.positions for k in q}
+    links = detect(0, 1, q, q1, THICK, CardContacts.empty())
+    links = links.join(detect(1, 0, q, q1, THICK, links))
+    w = {k: free.weights(beam.masses) for k in q}
+    v0 = plastic_reset(v, w, links, q, THICK, DT)
+    problems = {k: integ.problem(system, State(0.0, q[k], v0[k]), DT, free) for k in q}
+    sol = joint_solve(problems, links, 0.0, THICK)
+    assert sol is not None
+    end = {k: problems[k].finish(sol.x[k], sol.iterations).state for k in q}
+    return beam, q, v, v0, links, sol, end
+
+
+def test_contacts_found_on_the_face_only(impact):
+    _, _, _, _, links, _, _ = impact
+    # card 0's nodes 1-10 over card 1's face; card 0's node 0 is past card 1's end, where
+    # card 1's node 0 meets card 0's face instead
+    assert sorted(zip(links.a.tolist(), links.node.tolist())) == [(0, i) for i in range(1, 11)] + [(1, 0)]
+    assert np.allclose(links.normal * np.where(links.a == 0, 1, -1)[:, None], [0.0, 1.0])
+
+
+def test_joint_step_conserves_momentum_and_ends_on_the_face(impact):
+    beam, q, v, v0, links, sol, end = impact
+    m = beam.masses
+    p_before = sum(m @ v[k] for k in q)
+    p_after = sum(m @ end[k].velocities for k in q)
+    assert np.allclose(p_after, p_before, rtol=0, atol=1e-12 * np.abs(p_before).max())
+    # the rows hold the gap along a normal fixed for the step: the cards bending in the
+    # impact leave a second-order depth, nm here (the scene halves steps above 2 um)
+    pos = {k: end[k].positions for k in q}
+    assert depth(links, pos, THICK) <= 2e-8
+    assert sol.force.sum() > 0.0      # the cards push each other apart overall
+
+
+def test_plastic_impact_shares_the_velocity(impact):
+    """Equal cards, perfectly plastic: the momentum m v is shared, and the cards close
+    the remaining gap within the step (relative speed GAP / DT), no bounce."""
+    beam, q, v, v0, links, sol, end = impact
+    m = beam.masses
+    vy = [float(m @ end[k].velocities[:, 1]) / m.sum() for k in (0, 1)]
+    assert 0.5 * (vy[0] + vy[1]) == pytest.approx(-0.5 * SPEED, rel=1e-9)
+    assert vy[0] - vy[1] == pytest.approx(-GAP / DT, rel=3e-2)
+    ke = lambda u: 0.5 * sum(float(m @ (u[k] ** 2).sum(axis=1)) for k in u)
+    assert ke(v0) < ke(v)      # the reset dissipates
