@@ -38,11 +38,16 @@ rows, each iteration solves
 
 by the Schur complement on the multipliers (Nocedal & Wright 2006, sec. 16.2): one banded
 LU of each J_k with the right-hand sides [-F_k, gh S_k D_k^T], then the small dense system
-(sum_k A_k J_k^-1 gh S_k D_k^T) dlambda = -G - sum_k A_k J_k^-1 (-F_k). The band of every
-card is kept; the coupling costs one back-substitution per row. Two faces in contact
-give near-duplicate rows from both sides (node i of a on b and node i of b on a); a
-relative compliance of 1e-9 on the diagonal of the Schur system shares the load between
-them instead of failing on the rank defect.
+(sum_k A_k J_k^-1 gh S_k D_k^T + C) dlambda = -G - sum_k A_k J_k^-1 (-F_k). The band of
+every card is kept; the coupling costs one back-substitution per row.
+
+Compliance. C holds a contact compliance c (m/N, :data:`debspring.spring.CONTACT_COMPLIANCE`,
+1e-7: a contact pressed with 1 N ends 0.1 um deep): a stiff spring in series with each row
+(Wriggers 2006, sec. 6.3, the perturbed Lagrangian). Both passes, a's nodes on b's face and
+b's on a's, are needed (either card's interior nodes and corners can meet the other's
+face), and where two faces lie flat on each other they repeat one another; where faces
+fold around each other they nearly contradict. Exact rows make the Schur system singular
+there and the multipliers run to 1e6 N; with c they share the load.
 """
 
 from __future__ import annotations
@@ -62,7 +67,7 @@ Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
 _GBSV = scipy.linalg.get_lapack_funcs("gbsv", dtype=np.float64)
-#: Relative compliance on the Schur diagonal (see the module docstring).
+#: Relative regularisation of the Schur diagonal for rows without compliance.
 COMPLIANCE = 1e-9
 #: Joint Newton iteration cap; past it the step fails and the scene halves it.
 MAX_ITERATIONS = 30
@@ -166,12 +171,13 @@ def refresh(contacts: CardContacts, positions: dict[int, Array]) -> CardContacts
 
 
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
-           existing: CardContacts, tolerance: float = 1e-12,
-           banned: CardContacts | None = None) -> CardContacts:
+           existing: CardContacts, tolerance: float = 1e-12) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
     position q1 lies closer than ``thickness`` (m) to b's face on the side of b where the
-    node was at the start (q0), or beyond it, and which are not in contact yet (neither
-    themselves nor as the face of a contact of b's nodes on a)."""
+    node was at the start (q0), or beyond it, and which are not in contact yet. Both
+    passes (a on b, b on a) are made: a card's interior nodes as well as its corners can
+    meet the other's face; the rows this repeats where two faces lie flat on each other
+    are shared through the contact compliance (:func:`joint_solve`)."""
     pts1 = q1[a]
     chain1 = q1[b]
     dist, _, j, t = closest_on_polyline(pts1, chain1)
@@ -179,14 +185,6 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
         np.max(np.linalg.norm(chain1 - q0[b], axis=1))
     taken = existing.node[(existing.a == a) & (existing.b == b)]
     near[taken] = False
-    if banned is not None and len(banned):
-        near[banned.node[(banned.a == a) & (banned.b == b)]] = False
-    # the face node nearest a contact of b's nodes on a's face is coupled to b already: a
-    # second row the other way would be redundant (and contradict the first where the
-    # faces cross at an angle)
-    back = (existing.a == b) & (existing.b == a)
-    nearer = existing.segment[back] + (existing.weight[back] >= 0.5)
-    near[nearer] = False
     idx = np.flatnonzero(near)
     if not idx.size:
         return CardContacts.empty()
@@ -293,10 +291,12 @@ def _project_columns(problem: StepProblem, columns: Array) -> Array:
 
 def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
                 thickness: float, max_iterations: int = MAX_ITERATIONS,
-                trace: list | None = None) -> JointSolution | None:
+                trace: list | None = None, compliance: float = 0.0) -> JointSolution | None:
     """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
     together with the multipliers of their contact rows; None when it does not converge
-    (the caller halves the step)."""
+    (the caller halves the step). ``compliance`` (m/N) lets a contact end lambda *
+    compliance deep: a stiff spring in series with each row, which keeps the multipliers
+    bounded where rows nearly contradict each other (faces folded around each other)."""
     rows = make_rows(contacts, friction)
     n_rows = len(rows.contact)
     cards = sorted(problems)
@@ -313,6 +313,10 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
     c = (value - _relative(contacts, rows, qeb)) / h
     x = {k: problems[k].x0.copy() for k in cards}
+    # the contact compliance, in the rows' velocity units: gap error = compliance * lambda
+    beta_a = np.array([problems[k].stencil.beta_end for k in contacts.a[rows.contact]]) \
+        if n_rows else np.zeros(0)
+    soft = compliance / (beta_a * h)
     lam = np.zeros(n_rows)
     c_idx = rows.contact
     lam[~rows.tangential] = np.maximum(contacts.force_n, 0.0)
@@ -333,7 +337,7 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
                 tol[k] = p.tolerance(norm)
             done &= norm <= tol[k]
             lin[k] = (r, ab)
-        g = sum(A[k] @ x[k] for k in cards) - c
+        g = sum(A[k] @ x[k] for k in cards) - c + soft * lam
         v_scale = max(float(np.max(np.abs(x[k]))) for k in cards)
         ratio = {k: float(np.abs(lin[k][0] * problems[k].scale).max()) / tol[k] for k in cards}
         # within 100 tol and no longer falling: the round-off floor (see newton.STAGNATION)
@@ -363,7 +367,7 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
             H += A[k] @ s[:, 1:]
             rhs = rhs - A[k] @ s[:, 0]
         diag = np.abs(np.diag(H))
-        H[np.diag_indices(n_rows)] += COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
+        H[np.diag_indices(n_rows)] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
         dlam = np.linalg.solve(H, rhs) if n_rows else rhs
         if trace is not None:
             trace.append(("H", np.linalg.cond(H), dlam.copy(),
@@ -438,16 +442,15 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
 
 
 def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
-                ) -> tuple[CardContacts, int, CardContacts]:
+                ) -> tuple[CardContacts, int]:
     """The active-set rules after a solve: contacts whose normal force turned tensile leave
     (unless they joined in this step), sticks that need more than mu lambda_n slip, slips
     whose friction would drive the slip stick (at most two switches a step). ``rel_slip`` (m,) is the
     relative tangential velocity tau . (v_a - v_b) of each contact over the step, m/s.
-    Returns the new contacts, how many changed, and the fresh contacts that left."""
+    Returns the new contacts and how many changed."""
     # a contact that joined in this step stays for the step, so the passes end
     leave = (contacts.force_n < 0.0) & ~contacts.fresh
     changes = int(leave.sum())
-    banned = contacts.take(np.zeros(len(contacts), bool))
     if friction > 0.0:
         may = contacts.switches < 2
         to_slip = contacts.stick & (np.abs(contacts.force_t) > friction * np.maximum(contacts.force_n, 0.0)) \
@@ -458,7 +461,7 @@ def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
         contacts.stick[to_stick] = True
         contacts.switches[to_slip | to_stick] += 1
         changes += int(to_slip.sum() + to_stick.sum())
-    return contacts.take(~leave), changes, banned
+    return contacts.take(~leave), changes
 
 
 def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> tuple[Array, Array]:

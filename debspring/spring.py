@@ -17,19 +17,22 @@ III. Flight and landing: gravity, quadratic air drag, the floor with Coulomb fri
      The next card is released when the one in front has left the hand, it is itself in
      equilibrium again and ``deck.release_interval`` has passed.
 
-Cards interact through node-to-segment contact (:mod:`debspring.contact`), one way: of
-each pair, the moving card (or, when both move or both rest, the later card of the deck,
-which lands on the earlier ones) has its nodes held out of the other card, which is a
-moving obstacle at its latest position and does not feel the reaction. A card held in the
-hand therefore stays where the hand holds it (the deck and the palm behind it carry the
-push), and a card at rest on the floor stays put when another lands on it. Passing the
-reaction back (block Gauss-Seidel) diverges when the node that pushes is heavier than the
-segment it pushes, as it is between two cards; a two-way coupling needs a joint solve.
+Cards interact two ways (:mod:`debspring.coupling`): cards that move and touch are
+stepped together, their node-to-segment contacts rows of one joint Newton solve with
+Lagrange multipliers, equal and opposite forces and exact Coulomb stick/slip. Two kinds
+of still card are obstacles instead, held by mass modification like the ground: the card
+behind a held card, which the hand and the rest of the deck hold still (so a push does
+not run down the deck; the card directly behind the released one is simulated and pushed
+back), and a card at rest on the floor until a card faster than the rest speed reaches
+it, which wakes it. A step whose card contact ends deeper than CONTACT_TOLERANCE is halved.
 
 Energy budget. Per card and step the work of every force is summed with the scheme's own
 quadrature (midpoint: h F(q_mid, v_mid) . v_mid, which is exact for the discrete-gradient
 integrator), and compared with the state energies: kinetic + elastic + gravitational =
-initial + hand work - (damping + drag + friction + contact) dissipation.
+initial + hand work + exchange - (damping + drag + friction + contact + numerical)
+dissipation, where ``exchange`` is the energy other cards passed on through contact (the
+work of the card-card forces on the card, less its share of what they dissipated); it
+sums to zero over the deck.
 """
 
 from __future__ import annotations
@@ -68,8 +71,10 @@ PHASE_NUMBER = {HELD: 1, RELEASE: 2, FLIGHT: 3, REST: 3}
 MAX_HALVINGS = 6
 #: Depth of the thumb's contact surface, m: a node further below it has passed the thumb.
 THUMB_DEPTH = 5e-3
+#: Compliance of card-card contact, m/N: a contact pressed with 1 N ends 1 um deep.
+CONTACT_COMPLIANCE = 1e-7
 #: Largest depth (m) a card-card contact may end a step with before it is halved.
-CONTACT_TOLERANCE = 2e-6
+CONTACT_TOLERANCE = 5e-6
 #: Passes of the active sets (obstacles and cards) within one step.
 ACTIVE_SET_ITERATIONS = 16
 
@@ -605,19 +610,31 @@ class CardSpring:
     # -- phases II and III ---------------------------------------------------------------------
     def _obstacles(self, c: _Card, frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
         """What holds card ``c`` by mass modification: the ground, the thumb, behind the
-        last card the frozen stack and, behind a held card, the next card if it is held
-        still (moving cards are coupled instead, :mod:`debspring.coupling`)."""
+        last card the frozen stack, behind a held card the next card if it is held still,
+        and cards at rest (moving cards are coupled instead, :mod:`debspring.coupling`)."""
         obs: dict[str, Obstacle] = {"ground": self.ground, "thumb": self.thumb}
         if c.index in frozen:
             obs["stack"] = frozen[c.index]
         behind = self._cards[c.index + 1] if c.index + 1 < len(self._cards) else None
+        still = []
         if c.phase == HELD and behind is not None and behind.phase == HELD and not behind.awake:
             # the card behind a held card is held still by the hand and the deck: an
             # obstacle (its reaction goes to the hand), so a push does not run down the deck
-            q = behind.state.positions
-            obs[f"card{behind.index}"] = Polyline(f"card{behind.index}", behind.index, q,
-                                                  np.zeros_like(q), self.contact_thickness,
-                                                  self.scene.deck.card_friction)
+            still.append(behind)
+        if c.phase != HELD:
+            # cards at rest are obstacles until something faster than the rest speed wakes them
+            q = c.state.positions
+            reach = self.contact_thickness + 2.0 * self.dt_max * float(
+                np.max(np.linalg.norm(c.state.velocities, axis=1)))
+            for o in self._cards:
+                p = o.state.positions
+                if o.phase == REST and np.all(p.min(axis=0) <= q.max(axis=0) + reach) \
+                        and np.all(q.min(axis=0) <= p.max(axis=0) + reach):
+                    still.append(o)
+        for o in still:
+            q = o.state.positions
+            obs[f"card{o.index}"] = Polyline(f"card{o.index}", o.index, q, np.zeros_like(q),
+                                             self.contact_thickness, self.scene.deck.card_friction)
         return obs
 
     def _forces(self, c: _Card) -> list:
@@ -642,7 +659,6 @@ class CardSpring:
             cs.begin_step()
             sets[c.index] = cs
         resolved = False
-        banned = coupling.CardContacts.empty()
         for _ in range(ACTIVE_SET_ITERATIONS):
             problems, systems, starts, info = {}, {}, {}, {}
             weights = {}
@@ -685,12 +701,11 @@ class CardSpring:
             if len(links):
                 coupling.store_forces(links, mu, joint["force"])
                 _, slip = coupling.relative_velocity(links, v_eval)
-                links, n_changed, left = coupling.apply_rules(links, mu, slip)
-                banned = banned.join(left)
+                links, n_changed = coupling.apply_rules(links, mu, slip)
                 changed |= n_changed > 0
             q1 = {k: s.state.positions for k, s in steps.items()}
             for a, b in self._pairs(moving, q1):
-                new = coupling.detect(a, b, q0, q1, h_c, links, banned=banned)
+                new = coupling.detect(a, b, q0, q1, h_c, links)
                 if len(new):
                     links = links.join(new)
                     changed = True
@@ -748,7 +763,8 @@ class CardSpring:
                 continue
             mask = links.involving(group)
             sub = links.take(mask)
-            sol = coupling.joint_solve({k: problems[k] for k in group}, sub, mu, thickness)
+            sol = coupling.joint_solve({k: problems[k] for k in group}, sub, mu, thickness,
+                                       compliance=CONTACT_COMPLIANCE)
             if sol is None:
                 p = problems[group[0]]
                 raise ConvergenceError(f"the joint step of cards {group} did not converge",
@@ -929,6 +945,17 @@ class CardSpring:
                 for c in cards:
                     c.state = State(c.state.t, c.state.positions, c.state.velocities)
 
+    def _can_wake(self, c: _Card, o: _Card) -> bool:
+        """Whether moving card ``o`` may wake the still card ``c``: a held card is pushed
+        by the released card in front of it only (behind a held card it is that card's
+        obstacle); a card at rest by a card faster than the rest speed (a slower one
+        leans on it as on an obstacle, see _obstacles)."""
+        if c.phase == HELD:
+            return o.index == c.index - 1 and o.phase in (RELEASE, FLIGHT)
+        if c.phase == REST:
+            return float(np.max(np.linalg.norm(o.state.velocities, axis=1))) > self.scene.flight.rest_speed
+        return False
+
     def _wake(self, cards: list[_Card], dt: float) -> None:
         """Wake a card held still in the hand or lying at rest when a moving card comes
         within reach of it in this step (it is then simulated and pushed back)."""
@@ -938,9 +965,7 @@ class CardSpring:
                 continue
             q = c.state.positions
             for o in moving:
-                if c.phase == HELD and (o.phase == HELD or o.index != c.index - 1):
-                    # a held card is pushed by the card in front of it only; behind a held
-                    # card it is that card's obstacle (_obstacles)
+                if not self._can_wake(c, o):
                     continue
                 p = o.state.positions
                 reach = 2.0 * dt * float(np.max(np.linalg.norm(o.state.velocities, axis=1))) + \
@@ -964,7 +989,7 @@ class CardSpring:
                 continue
             q = c.state.positions
             for k, tr in trials.items():
-                if c.phase == HELD and (self._cards[k].phase == HELD or k != c.index - 1):
+                if not self._can_wake(c, self._cards[k]):
                     continue
                 p = tr.state.positions
                 if not (np.all(p.min(axis=0) <= q.max(axis=0) + self.contact_thickness)

@@ -15,6 +15,7 @@ THICK = 3e-4
 GAP = 2e-4      # m between the faces at the start
 SPEED = 1.0     # m/s, card 0 toward card 1
 DT = 1e-3       # s: card 0 would pass 1 mm, through card 1
+COMPLIANCE = 1e-7   # m/N, as in the scene
 
 
 @pytest.fixture(scope="module", params=["energy-midpoint", "implicit-euler"])
@@ -35,18 +36,21 @@ def impact(request):
     w = {k: free.weights(beam.masses) for k in q}
     v0 = plastic_reset(v, w, links, q, THICK, DT)
     problems = {k: integ.problem(system, State(0.0, q[k], v0[k]), DT, free) for k in q}
-    sol = joint_solve(problems, links, 0.0, THICK)
+    sol = joint_solve(problems, links, 0.0, THICK, compliance=COMPLIANCE)
     assert sol is not None
     end = {k: problems[k].finish(sol.x[k], sol.iterations).state for k in q}
     return beam, q, v, v0, links, sol, end
 
 
 def test_contacts_found_on_the_face_only(impact):
+    """Both passes: card 0's nodes 1-10 over card 1's face and card 1's nodes under card
+    0's face (card 0's node 0 is past card 1's end), each with the normal toward its own
+    card's side."""
     _, _, _, _, links, _, _ = impact
-    # card 0's nodes 1-10 over card 1's face; card 0's node 0 is past card 1's end, where
-    # card 1's node 0 meets card 0's face instead
-    assert sorted(zip(links.a.tolist(), links.node.tolist())) == [(0, i) for i in range(1, 11)] + [(1, 0)]
-    assert np.allclose(links.normal * np.where(links.a == 0, 1, -1)[:, None], [0.0, 1.0])
+    on_1 = sorted(links.node[links.a == 0].tolist())
+    on_0 = sorted(links.node[links.a == 1].tolist())
+    assert on_1 == list(range(1, 11)) and on_0[:10] == list(range(10))
+    assert np.allclose(links.normal * np.where(links.a == 0, 1, -1)[:, None], [0.0, 1.0], atol=1e-6)
 
 
 def test_joint_step_conserves_momentum_and_ends_on_the_face(impact):
@@ -55,10 +59,11 @@ def test_joint_step_conserves_momentum_and_ends_on_the_face(impact):
     p_before = sum(m @ v[k] for k in q)
     p_after = sum(m @ end[k].velocities for k in q)
     assert np.allclose(p_after, p_before, rtol=0, atol=1e-12 * np.abs(p_before).max())
-    # the rows hold the gap along a normal fixed for the step: the cards bending in the
-    # impact leave a second-order depth, nm here (the scene halves steps above 2 um)
+    # the rows hold the gap along a normal fixed for the step, up to the compliance: the
+    # cards bending in the impact leave a second-order depth (the scene halves steps
+    # above 5 um)
     pos = {k: end[k].positions for k in q}
-    assert depth(links, pos, THICK) <= 2e-8
+    assert depth(links, pos, THICK) <= COMPLIANCE * float(sol.force.max()) + 2e-8
     assert sol.force.sum() > 0.0      # the cards push each other apart overall
 
 
