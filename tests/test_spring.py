@@ -48,8 +48,13 @@ def test_energy_budget_closes_to_one_percent(deck):
         b = c.budget
         assert abs(b.residual) < 0.01 * b.hand
         # every mechanism removes energy, none adds much
-        for k in ("damping", "drag", "friction", "numerical"):
+        for k in ("damping", "drag", "friction", "contact", "numerical"):
             assert getattr(b, k) >= -1e-6 * b.hand, k
+    # card-card contact moves energy between cards (the front card pushes the one behind
+    # it back) and creates none: the exchange entries cancel over the deck
+    exchange = [c.budget.exchange for c in deck.cards]
+    assert max(abs(x) for x in exchange) > 1e-3 * deck.input_work
+    assert abs(sum(exchange)) <= 1e-9 * deck.input_work
     # the deck's time series: stored energy + dissipated = initial + input, every saved step
     e = dict(zip(deck.ENERGY_COLUMNS, deck.energy.T))
     lhs = e["kinetic"] + e["elastic"] + e["gravitational"] + e["damping"] + e["drag"] + \
