@@ -24,18 +24,29 @@ repeats the step until nothing changes, so the active set is consistent at the e
 every step (Baraff & Witkin 1998 sec. 5 for the mass modification, Moreau 1988 / Jean 1999
 for plastic impacts).
 
-Coulomb friction (coefficient mu) acts on every node in contact as the node-local force
+Coulomb friction (coefficient mu). On the floor (obstacles with ``stick_slip``) it is
+exact: a node that lands sticks (a second row holds it to the surface along the
+tangent); it slips once its tangential reaction exceeds mu R_n, and then feels mu R_n
+against its slip, constant over the step with R_n from the previous pass; it sticks again
+once it moves along that force (its slip reversed within the step). The passes of the
+active set go on until modes and R_n settle (Wriggers 2006, sec. 5.2; a flat card pushed
+along the floor sticks below mu g and slides at a - mu g to round-off,
+tests/test_stick_slip.py). Landed cards step with implicit Euler, for which the switch
+is stable.
+
+On the thumb and the frozen stack, where the card moves under the midpoint rule, friction
+is the regularised law
 
     f = -mu R_n v_t / sqrt(|v_t|^2 + eps^2),      v_t = (I - n n^T)(v - v_surface),
 
 (:class:`CoulombFriction`): it slips with |f| = mu R_n, and sticks, creeping no faster
-than eps |f| / sqrt((mu R_n)^2 - |f|^2), under any tangential load below mu R_n (a
-regularised Coulomb law, Oden & Martins 1985, with eps = ``stick_speed``, 1e-4 m/s). Within
-a step it is applied as f = -(mu R_n / s) v_t, linear and implicit in v with the Jacobian
--(mu R_n / s)(I - n n^T), while s and R_n are iterated to consistency with the step's own
-velocity (a Kacanov fixed point; Newton on the regularised sign itself cycles). Evaluated
-at the scheme's velocity its work is never positive. (A set-valued stick/slip switch with
-the midpoint rule alternates from step to step with the stiff axial modes of a card.)
+than eps |f| / sqrt((mu R_n)^2 - |f|^2), under any tangential load below mu R_n (Oden &
+Martins 1985, with eps = ``stick_speed``, 1e-4 m/s). Within a step it is applied as
+f = -(mu R_n / s) v_t, linear and implicit in v with the Jacobian -(mu R_n / s)(I - n n^T),
+while s and R_n are iterated to consistency with the step's own velocity (a Kacanov fixed
+point; Newton on the regularised sign itself cycles). Evaluated at the scheme's velocity
+its work is never positive. (A set-valued stick/slip switch with the midpoint rule
+alternates from step to step with the stiff axial modes of a card.)
 """
 
 from __future__ import annotations
@@ -51,8 +62,11 @@ from .constraints import Constraints
 
 Array = NDArray[np.float64]
 
-#: Modes of a node with respect to one obstacle (free, in contact).
-FREE, CONTACT = 0, 1
+#: Modes of a node with respect to one obstacle: free, in contact (sliding, or with the
+#: regularised friction law), sticking (exact Coulomb, obstacles with ``stick_slip``).
+FREE, CONTACT, STICK = 0, 1, 2
+#: Stick/slip switches a node may make within one step (the passes then end).
+MAX_SWITCHES = 2
 
 
 @dataclass(frozen=True)
@@ -80,11 +94,14 @@ class Proximity:
 
 
 class Obstacle(ABC):
-    """A contact curve with a contact offset (m) and a Coulomb friction coefficient (-)."""
+    """A contact curve with a contact offset (m) and a Coulomb friction coefficient (-).
+    ``stick_slip``: exact Coulomb friction (a sticking node is held, a sliding one feels
+    mu R_n against its slip) instead of the regularised law."""
 
     key: str
     friction: float
     offset: float
+    stick_slip: bool = False
 
     @abstractmethod
     def query(self, points: Array) -> Proximity:
@@ -110,6 +127,7 @@ class HalfPlane(Obstacle):
     along, extent : optional direction (-) and extent (m) beyond which the plane ends.
     depth : a node further than this (m) below the surface is past the obstacle, not in
         it (the thumb is a finger, not a half-space).
+    stick_slip : exact Coulomb stick and slip (the floor) instead of the regularised law.
     """
 
     key: str
@@ -120,6 +138,7 @@ class HalfPlane(Obstacle):
     along: Array | None = None
     extent: float = np.inf
     depth: float = np.inf
+    stick_slip: bool = False
 
     def __post_init__(self) -> None:
         self.origin = np.asarray(self.origin, float)
@@ -372,7 +391,8 @@ class NodeContacts:
     s = sqrt(|v_t|^2 + eps^2) of the friction law, m/s;
     ``normal_force`` (N,) the last normal reaction R_n in N (the friction load);
     ``surface_velocity`` (N, 2) m/s; ``segment`` and ``weight`` (N,) the closest point on
-    a polyline obstacle.
+    a polyline obstacle; ``slip`` (N,) +-1, the direction along the tangent of the
+    friction force on a sliding node (exact Coulomb law).
     """
 
     mode: NDArray[np.int8]
@@ -383,11 +403,12 @@ class NodeContacts:
     surface_velocity: Array
     segment: NDArray[np.int64]
     weight: Array
+    slip: Array
 
     @classmethod
     def empty(cls, n: int) -> "NodeContacts":
         return cls(np.zeros(n, np.int8), np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(n),
-                   np.zeros((n, 2)), np.zeros(n, np.int64), np.zeros(n))
+                   np.zeros((n, 2)), np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
 
     @property
     def active(self) -> NDArray[np.bool_]:
@@ -396,7 +417,7 @@ class NodeContacts:
     def copy(self) -> "NodeContacts":
         return NodeContacts(*(np.array(getattr(self, f)) for f in (
             "mode", "normal", "target", "speed", "normal_force", "surface_velocity",
-            "segment", "weight")))
+            "segment", "weight", "slip")))
 
 
 def tangent_of(normal: Array) -> Array:
@@ -477,7 +498,8 @@ class ContactSet:
 
     def rows(self) -> tuple[NDArray[np.int64], Array, Array, NDArray[np.int64]]:
         """Velocity constraint rows n . v1 = value of all active contacts: node indices,
-        unit directions, values (m/s) and the kind of row (0: normal)."""
+        unit directions, values (m/s) and the kind of row (0: normal, 1: the tangent of a
+        sticking node)."""
         nodes, dirs, vals, kinds = [], [], [], []
         for st in self.states.values():
             act = np.flatnonzero(st.active)
@@ -489,6 +511,13 @@ class ContactSet:
             dirs.append(n)
             vals.append(st.target[act] + np.einsum("ma,ma->m", vs, n))
             kinds.append(np.zeros(len(act), np.int64))
+            stuck = np.flatnonzero(st.mode == STICK)
+            if stuck.size:     # a sticking node moves with the surface along the tangent too
+                t = tangent_of(st.normal[stuck])
+                nodes.append(stuck)
+                dirs.append(t)
+                vals.append(np.einsum("ma,ma->m", st.surface_velocity[stuck], t))
+                kinds.append(np.ones(len(stuck), np.int64))
         if not nodes:
             return (np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
         return np.concatenate(nodes), np.concatenate(dirs), np.concatenate(vals), np.concatenate(kinds)
@@ -515,13 +544,20 @@ class ContactSet:
         return out
 
     def friction(self, obstacles: dict[str, Obstacle],
-                 start: Array | None = None) -> dict[str, "CoulombFriction"]:
+                 start: Array | None = None) -> dict:
         """The friction force of every obstacle with friction and nodes in contact
         (``start``: the step's start velocities, for the midpoint rule)."""
         out = {}
         for key, st in self.states.items():
             obs = obstacles.get(key)
             if obs is None or obs.friction <= 0.0 or not st.active.any():
+                continue
+            if obs.stick_slip:
+                # sliding nodes: mu R_n along their slip direction (sticking ones are rows)
+                sliding = st.mode == CONTACT
+                load = np.where(sliding, obs.friction * np.maximum(st.normal_force, 0.0), 0.0)
+                if sliding.any():
+                    out[key] = SlipFriction((load * st.slip)[:, None] * tangent_of(st.normal))
                 continue
             load = np.where(st.active, obs.friction * np.maximum(st.normal_force, 0.0), 0.0)
             speed = np.maximum(st.speed, self.stick_speed)
@@ -556,6 +592,7 @@ class ContactSet:
         """Start a step's active-set iterations: within one step a node that joined may not
         leave again, so the iterations end in at most a few passes."""
         self._joined = {k: np.zeros(self.n_nodes, bool) for k in self.states}
+        self._switches = {k: np.zeros(self.n_nodes, np.int64) for k in self.states}
 
     def update(self, obstacles: dict[str, Obstacle], q0: Array, v0: Array, q1: Array,
                v1: Array, reaction: Array, dt: float, v_mean: Array | None = None) -> Update:
@@ -565,7 +602,7 @@ class ContactSet:
         refreshes the friction loads R_n and slip speeds s from ``v_mean`` (the scheme's
         velocity over the step, default v1) and reports their largest relative change."""
         v_mean = v1 if v_mean is None else v_mean
-        joined = left = 0
+        joined = left = n_stuck = n_slipped = 0
         change = 0.0
         parts = self.split_reaction(reaction)
         if not hasattr(self, "_joined"):
@@ -578,7 +615,12 @@ class ContactSet:
             # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
             leave = act & (rn < 0.0) & ~was_joined
             keep = act & ~leave
-            if keep.any() and obs.friction > 0.0:
+            if obs.stick_slip and obs.friction > 0.0:
+                rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]
+                stuck, slipped, change = self._stick_slip(key, st, obs, keep, rn, rt, v_mean, change)
+                n_stuck += stuck
+                n_slipped += slipped
+            elif keep.any() and obs.friction > 0.0:
                 old = st.normal_force[keep]
                 new = np.maximum(rn[keep], 0.0)
                 scale = max(float(np.max(new)), 1e-12)
@@ -609,7 +651,32 @@ class ContactSet:
                 off = actn[~prox.inside]
                 st.mode[off] = FREE
                 left += int(off.size)
-        return Update(joined, left, 0, 0, change)
+        return Update(joined, left, n_stuck, n_slipped, change)
+
+    def _stick_slip(self, key: str, st: NodeContacts, obs: Obstacle, keep, rn: Array, rt: Array,
+                    v_mean: Array, change: float) -> tuple[int, int, float]:
+        """Coulomb's law, exactly (Wriggers 2006, sec. 5.2, the return map of the active
+        set): a sticking node slips once its tangential reaction |R_t| exceeds mu R_n, along
+        R_t; a sliding node sticks once it moves along its friction force (its slip has
+        reversed within the step). The sliding load mu R_n is lagged by one pass, so the
+        passes go on until it settles."""
+        mu = obs.friction
+        switches = self._switches.setdefault(key, np.zeros(self.n_nodes, np.int64))
+        may = keep & (switches < MAX_SWITCHES)
+        limit = mu * np.maximum(rn, 0.0)
+        to_slip = may & (st.mode == STICK) & (np.abs(rt) > limit)
+        vt = np.einsum("na,na->n", v_mean - st.surface_velocity, tangent_of(st.normal))
+        to_stick = may & (st.mode == CONTACT) & (st.slip * vt > 0.0)
+        st.slip[to_slip] = np.sign(rt[to_slip])
+        st.mode[to_slip] = CONTACT
+        st.mode[to_stick] = STICK
+        switches[to_slip | to_stick] += 1
+        sliding = keep & (st.mode == CONTACT)
+        if sliding.any():
+            old, new = st.normal_force[sliding], np.maximum(rn[sliding], 0.0)
+            scale = max(float(np.max(new)), 1e-12)
+            change = max(change, float(np.max(np.abs(new - old))) / scale)
+        return int(to_stick.sum()), int(to_slip.sum()), change
 
     def _join(self, st: NodeContacts, obs: Obstacle, idx, q0, v0, prox: Proximity, pen, dt) -> None:
         # the normal of the exact closest point of the predicted position (paper sec. 3.4)
@@ -623,7 +690,10 @@ class ContactSet:
         if prox.segment is not None:
             st.segment[idx] = prox.segment[pen]
             st.weight[idx] = prox.weight[pen]
-        st.mode[idx] = CONTACT
+        # with exact Coulomb friction a landing node sticks first; the pass after tells
+        # whether its tangential impulse fits mu times the normal one
+        st.mode[idx] = STICK if (obs.stick_slip and obs.friction > 0.0) else CONTACT
+        st.slip[idx] = 0.0
         st.normal_force[idx] = 0.0
         vt = np.einsum("ma,ma->m", v0[idx] - vs, tangent_of(n))
         st.speed[idx] = np.sqrt(vt * vt + self.stick_speed**2)
@@ -687,3 +757,16 @@ class CoulombFriction:
         vt = np.einsum("nab,nb->na", p, v - self.surface_velocity)
         force = -self.coefficient[:, None] * vt
         return NodeForce(force, None, -factor * self.coefficient[:, None, None] * p)
+
+
+@dataclass(frozen=True)
+class SlipFriction:
+    """The friction force (N, 2) in N on the sliding nodes of an obstacle with exact
+    Coulomb friction: mu R_n along the friction direction, constant over a step (R_n of
+    the previous pass of the active set; no velocity dependence, so no Jacobian)."""
+
+    force: Array
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array):
+        from .forces import NodeForce
+        return NodeForce(self.force)

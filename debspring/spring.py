@@ -383,8 +383,10 @@ class CardSpring:
         self.gravity = Gravity((0.0, -scene.flight.gravity))
         ld = self.beam.voronoi_lengths * self.card.width
         self.drag = QuadraticDrag(0.5 * scene.flight.air_density * scene.flight.drag_coefficient * ld)
+        # the floor: exact Coulomb stick and slip (landed cards step with implicit Euler)
         self.ground = HalfPlane("ground", (0.0, scene.flight.ground_height), (0.0, 1.0),
-                                0.5 * self.thickness, scene.flight.ground_friction)
+                                0.5 * self.thickness, scene.flight.ground_friction,
+                                stick_slip=True)
         self.thumb = HalfPlane("thumb", (0.0, 0.0), self.axis, 0.0, scene.hand.thumb_friction,
                                self.front, scene.hand.thumb_tip, THUMB_DEPTH)
         # feed-forward: the elastica load plus half the card's weight along the axis (the
@@ -671,7 +673,10 @@ class CardSpring:
                 weights[k] = cons.weights(masses)
                 # a held card pushed by the released one settles under implicit Euler: the
                 # midpoint rule leaves the stiff modes the push excites ringing
-                midpoint = self.midpoint and not c.landed and c.phase != HELD
+                # on the floor or a card implicit Euler settles the plastic contacts; a
+                # card that bounces back into the air flies with the midpoint rule again
+                touching = c.contacts.any_active() or self._touches(c.index)
+                midpoint = self.midpoint and not (c.landed and touching) and c.phase != HELD
                 friction = cs.friction(obstacles[k], v_start if midpoint else None)
                 info[k] = (cons, de_n, midpoint, friction)
             v_reset = coupling.plastic_reset(starts, weights, links, q0, h_c, dt)

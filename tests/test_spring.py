@@ -48,8 +48,12 @@ def test_energy_budget_closes_to_one_percent(deck):
         b = c.budget
         assert abs(b.residual) < 0.01 * b.hand
         # every mechanism removes energy, none adds much
-        for k in ("damping", "drag", "friction", "contact", "numerical"):
+        for k in ("damping", "drag", "friction", "contact"):
             assert getattr(b, k) >= -1e-6 * b.hand, k
+        # implicit Euler's own loss, 1/2 m |dv|^2 + (grad U(q1) . dq - dU), is >= 0 only
+        # where U is convex along the step; a compressed edge's stretching energy is not,
+        # so a card sliding and turning on the floor may book a little below zero
+        assert b.numerical >= -5e-3 * b.hand
     # card-card contact moves energy between cards (the front card pushes the one behind
     # it back) and creates none: the exchange entries cancel over the deck
     exchange = [c.budget.exchange for c in deck.cards]
