@@ -637,7 +637,9 @@ class ContactSet:
             # join: a free node whose end-of-step position penetrates
             free = np.flatnonzero(~st.active & ~leave)
             if free.size:
-                prox = obs.query(q1[free])
+                # only penetration matters here: the stack may skip nodes surely clear of it
+                prox = obs.query(q1[free], far=0.0) if isinstance(obs, PolynomialCurve) \
+                    else obs.query(q1[free])
                 pen = prox.inside & (prox.gap < -self.join_tolerance)
                 idx = free[pen]
                 if idx.size:
