@@ -67,6 +67,9 @@ Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
 _GBSV = scipy.linalg.get_lapack_funcs("gbsv", dtype=np.float64)
+#: Depth (m) a covered node (see _covered) may reach before it gets a row of its own:
+#: where its card bends toward the other between the covering nodes.
+COVERED_DEPTH = 2e-6
 #: Relative regularisation of the Schur diagonal for rows without compliance.
 COMPLIANCE = 1e-9
 #: Joint Newton iteration cap; past it the step fails and the scene halves it.
@@ -170,6 +173,26 @@ def refresh(contacts: CardContacts, positions: dict[int, Array]) -> CardContacts
     return out
 
 
+def _covered(a: int, b: int, segment: Index, n_nodes: int, existing: CardContacts) -> NDArray[np.bool_]:
+    """Nodes i of a whose closest segment (k, k+1) of b has both its nodes in contact with
+    a on segments next to i: b's face there is already held against a's, and a row of i
+    on b would repeat those rows (a full two-pass node-to-segment contact of two flat
+    faces over-constrains them, Wriggers 2006 sec. 9.3). Where the faces cross at an angle
+    the node at the crossing is not covered."""
+    back = (existing.a == b) & (existing.b == a)
+    out = np.zeros(len(segment), bool)
+    if not back.any():
+        return out
+    held = np.zeros((int(existing.node[back].max()) + 2, n_nodes + 1), bool)
+    s = existing.segment[back]
+    held[existing.node[back], s] = True          # b's node on a, next to a's nodes s, s+1
+    held[existing.node[back], s + 1] = True
+    ok = segment + 1 < held.shape[0]
+    i = np.arange(len(segment))
+    out[ok] = held[segment[ok], i[ok]] & held[segment[ok] + 1, i[ok]]
+    return out
+
+
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
            existing: CardContacts, tolerance: float = 1e-12) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
@@ -185,6 +208,7 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
         np.max(np.linalg.norm(chain1 - q0[b], axis=1))
     taken = existing.node[(existing.a == a) & (existing.b == b)]
     near[taken] = False
+    covered = _covered(a, b, j, len(pts1), existing)
     idx = np.flatnonzero(near)
     if not idx.size:
         return CardContacts.empty()
@@ -196,7 +220,8 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     p1 = (1.0 - t)[:, None] * chain1[j] + t[:, None] * chain1[j + 1]
     normal = _normals(chain1, pts1[idx], p1, j, side)
     gap = np.einsum("ma,ma->m", pts1[idx] - p1, normal) - thickness
-    hit = gap < -tolerance
+    # a covered node joins only where it pokes through between the covering nodes
+    hit = gap < np.where(covered[idx], -COVERED_DEPTH, -tolerance)
     m = int(hit.sum())
     if not m:
         return CardContacts.empty()

@@ -77,3 +77,20 @@ def test_plastic_impact_shares_the_velocity(impact):
     assert vy[0] - vy[1] == pytest.approx(-GAP / DT, rel=3e-2)
     ke = lambda u: 0.5 * sum(float(m @ (u[k] ** 2).sum(axis=1)) for k in u)
     assert ke(v0) < ke(v)      # the reset dissipates
+
+
+def test_flat_faces_in_contact_get_one_pass_only():
+    """Two flat cards pressed 1 um into each other: card 0's nodes take rows on card 1's
+    face; card 1's nodes under them are covered (their rows would repeat those). Only
+    card 1's node 0 takes a row of its own: it lies over card 0's first segment, whose
+    left node (past card 1's end) holds nothing."""
+    card = Card.poker()
+    beam = DiscreteBeam.uniform(card, 11)
+    x = beam.arclength
+    dl = x[1] - x[0]
+    q = {0: np.stack([x, np.full_like(x, THICK - 1e-6)], axis=1),
+         1: np.stack([x + 0.3 * dl, np.zeros_like(x)], axis=1)}
+    links = detect(0, 1, q, q, THICK, CardContacts.empty())
+    assert sorted(links.node.tolist()) == list(range(1, 11))
+    back = detect(1, 0, q, q, THICK, links)
+    assert back.node.tolist() == [0]
