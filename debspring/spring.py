@@ -1132,7 +1132,7 @@ class CardSpring:
                     if c.quiet_since is None:
                         c.quiet_since = t
                     elif t - c.quiet_since >= sc.flight.rest_time - 1e-12:
-                        self._rest(c, t)
+                        self._rest_pile(c, cards, t)
                 else:
                     c.quiet_since = None
             elif c.phase == HELD and c.awake:
@@ -1152,6 +1152,19 @@ class CardSpring:
                     t >= prev.summary.release_time + sc.deck.release_interval - 1e-12:
                 self._release(c, t)
                 break
+
+    def _rest_pile(self, c: _Card, cards: list[_Card], t: float) -> None:
+        """Put card ``c`` to rest with every card it lies in contact with, once all of them
+        are slow: a pile rests as one. (Resting one card of a pile turns its contact into
+        a fixed obstacle under the others; the jolt of that change wakes it again.)"""
+        moving = [o.index for o in cards if o.phase == FLIGHT]
+        pile = next(g for g in _components(moving, self.links) if c.index in g)
+        rest_speed = self.scene.flight.rest_speed
+        members = [cards[k] for k in pile]
+        if any(float(np.max(np.linalg.norm(o.state.velocities, axis=1))) >= rest_speed for o in members):
+            return
+        for o in members:
+            self._rest(o, t)
 
     def _touches(self, i: int, j: int | None = None) -> bool:
         """Whether card i is in contact with card j (None: with any card)."""
