@@ -252,6 +252,9 @@ class SpringResult:
         elastic, gravitational, initial, hand, damping, drag, friction, contact.
     max_ground_penetration, max_card_penetration : over all saved steps, m (>= 0).
     status : "ok" or "failed"; message: why it failed; wall_time: s.
+    unresolved_steps : steps that ended at the cap of active-set passes.
+    deep_contact_steps : steps whose card contact ended deeper than CONTACT_TOLERANCE even
+        at the smallest step (kept; their depth is in max_card_penetration).
     """
 
     scene: Scene
@@ -269,6 +272,7 @@ class SpringResult:
     message: str = ""
     wall_time: float = 0.0
     unresolved_steps: int = 0
+    deep_contact_steps: int = 0
 
     ENERGY_COLUMNS = ("kinetic", "elastic", "gravitational", "initial", "hand", "damping",
                       "drag", "friction", "contact", "numerical", "exchange")
@@ -293,6 +297,7 @@ class SpringResult:
             "max_ground_penetration_m": self.max_ground_penetration,
             "max_card_penetration_m": self.max_card_penetration,
             "unresolved_steps": self.unresolved_steps,
+            "deep_contact_steps": self.deep_contact_steps,
             "input_work_J": self.input_work, "energy_closure": self.energy_closure,
             "phase_one": {
                 "target_end_to_end_m": self.phase_one.target,
@@ -395,7 +400,8 @@ class CardSpring:
         ff = scene.hand.feed_forward or (
             elastica_load(self.card.EI, self.card.length, self.target) + 0.5 * weight)
         self.feed_forward = ff
-        self.stats = {"steps": 0, "unresolved": 0, "pen_ground": 0.0, "pen_card": 0.0}
+        self.stats = {"steps": 0, "unresolved": 0, "deep": 0, "pen_ground": 0.0, "pen_card": 0.0}
+        self._depth = 0
 
     # -- set-up checks ------------------------------------------------------------------
     def shift(self, k: int) -> Array:
@@ -900,7 +906,8 @@ class CardSpring:
                                 [c.summary for c in cards], phase_one, np.array(energy_t),
                                 np.array(energy), self.stats["pen_ground"], self.stats["pen_card"],
                                 self.stats["steps"], status, message,
-                                unresolved_steps=self.stats["unresolved"])
+                                unresolved_steps=self.stats["unresolved"],
+                                deep_contact_steps=self.stats["deep"])
 
         record(force=True)
         try:
@@ -941,6 +948,7 @@ class CardSpring:
     def _advance_world(self, cards: list[_Card], frozen, dt: float, depth: int = 0) -> None:
         """A world step of ``dt`` (s), split in halves while Newton fails."""
         try:
+            self._depth = depth
             self._world_step(cards, frozen, dt)
         except ConvergenceError:
             if depth >= MAX_HALVINGS:
@@ -1027,9 +1035,12 @@ class CardSpring:
         depth = coupling.depth(links, {k: tr.state.positions for k, tr in trials.items()},
                                self.contact_thickness)
         if depth > CONTACT_TOLERANCE:
-            t0 = moving[0].state.t
-            raise ConvergenceError(f"card contact {depth:.3g} m deep at the end of the step",
-                                   time=t0, dt=dt, residual=depth)
+            if self._depth < MAX_HALVINGS:
+                raise ConvergenceError(f"card contact {depth:.3g} m deep at the end of the step",
+                                       time=moving[0].state.t, dt=dt, residual=depth)
+            # at the smallest step the run goes on: the depth is in the saved penetration
+            # (max_card_penetration) and the step is counted (deep_contact_steps)
+            self.stats["deep"] += 1
         for c in moving:
             trial = trials[c.index]
             hand_forces = (c.hand,) if c.hand is not None else ()
