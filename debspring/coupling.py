@@ -320,7 +320,7 @@ def _project_columns(problem: StepProblem, columns: Array) -> Array:
 
 def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
                 thickness: float, max_iterations: int = MAX_ITERATIONS,
-                trace: list | None = None, compliance: float = 0.0) -> JointSolution | None:
+                compliance: float = 0.0) -> JointSolution | None:
     """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
     together with the multipliers of their contact rows; None when it does not converge
     (the caller halves the step). ``compliance`` (m/N) lets a contact end lambda *
@@ -373,10 +373,6 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         stalled = it >= 2 and all(ratio[k] <= 100.0 and ratio[k] > newton.STAGNATION * last[k]
                                   for k in cards)
         last = ratio
-        if trace is not None:
-            trace.append(([float(np.abs(lin[k][0] * problems[k].scale).max()) for k in cards],
-                          [tol[k] for k in cards], float(np.max(np.abs(g), initial=0.0)),
-                          lam.copy()))
         if (done or stalled) and float(np.max(np.abs(g), initial=0.0)) <= 1e-9 * max(v_scale, 1e-6):
             break
         if it == max_iterations:
@@ -398,9 +394,6 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         diag = np.abs(np.diag(H))
         H[np.diag_indices(n_rows)] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
         dlam = np.linalg.solve(H, rhs) if n_rows else rhs
-        if trace is not None:
-            trace.append(("H", np.linalg.cond(H), dlam.copy(),
-                          [float(np.abs(sol[k][:, 0]).max()) for k in cards]))
         for k in cards:
             x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam
         lam = lam + dlam
@@ -504,14 +497,6 @@ def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> t
     tau = tangent_of(n)
     rows_t = Rows(np.arange(m), np.zeros(m, bool), tau, tau)
     return _relative(contacts, rows_n, velocities), _relative(contacts, rows_t, velocities)
-
-
-def penetration(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:
-    """Largest depth (m, >= 0) by which a contact node lies inside the other card's face."""
-    if not len(contacts):
-        return 0.0
-    rows = make_rows(contacts, 0.0)
-    return float(max(0.0, -np.min(_relative(contacts, rows, positions) - thickness)))
 
 
 def depth(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:

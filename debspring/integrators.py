@@ -147,12 +147,7 @@ class _Implicit(Integrator):
 
     def step(self, system: System, state: State, dt: float,
              constraints: Constraints) -> tuple[StepResult | None, float]:
-        problem = self.problem(system, state, dt, constraints)
-        res = newton.solve(problem.linearise, problem.residual, problem.x0, problem.tolerance,
-                           self.newton_options, step_tol=problem.step_tol, scale=problem.scale)
-        if not res.converged:
-            return None, res.residual
-        return problem.finish(res.x, res.iterations), res.residual
+        return self.problem(system, state, dt, constraints).solve(self.newton_options)
 
     def problem(self, system: System, state: State, dt: float,
                 constraints: Constraints) -> StepProblem:
@@ -251,6 +246,15 @@ class StepProblem:
         layout.project_rows(ab, self.held, self.s_held)
         ab[DIAGONAL_ROW] += self.dof_masses
         return r, ab
+
+    def solve(self, options: NewtonOptions) -> tuple[StepResult | None, float]:
+        """Newton on this problem alone: (the step, residual), or (None, residual) when it
+        does not converge."""
+        res = newton.solve(self.linearise, self.residual, self.x0, self.tolerance, options,
+                           step_tol=self.step_tol, scale=self.scale)
+        if not res.converged:
+            return None, res.residual
+        return self.finish(res.x, res.iterations), res.residual
 
     def end_positions(self, v1: Array) -> Array:
         """q1 (N, 2), m, of an end-of-step velocity v1 (N, 2), m/s."""

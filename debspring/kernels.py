@@ -27,6 +27,18 @@ COMPILED = numba is not None and os.environ.get("DEBSPRING_KERNELS", "") != "num
 _MEASURE_CODES = {"tangent": 0, "angle": 1, "sine": 2}
 
 
+def _edge_block(out, e, xx, xy, yx, yy):
+    """out[e] = [[M, -M], [-M, M]] for the 2x2 block M = [[xx, xy], [yx, yy]]: the 4x4
+    matrix of an edge term that depends on its two nodes' difference only."""
+    for a in range(2):
+        for b in range(2):
+            sign = 1.0 if a == b else -1.0
+            out[e, 2 * a, 2 * b] = sign * xx
+            out[e, 2 * a, 2 * b + 1] = sign * xy
+            out[e, 2 * a + 1, 2 * b] = sign * yx
+            out[e, 2 * a + 1, 2 * b + 1] = sign * yy
+
+
 def _stretch_loop(edges, rest, EA, hessian, energy, grad, hess):
     for e in range(edges.shape[0]):
         x, y = edges[e, 0], edges[e, 1]
@@ -45,13 +57,7 @@ def _stretch_loop(edges, rest, EA, hessian, energy, grad, hess):
             hxx = c_tt * tx * tx + c_geo
             hxy = c_tt * tx * ty
             hyy = c_tt * ty * ty + c_geo
-            for a in range(2):
-                for b in range(2):
-                    sign = 1.0 if a == b else -1.0
-                    hess[e, 2 * a, 2 * b] = sign * hxx
-                    hess[e, 2 * a, 2 * b + 1] = sign * hxy
-                    hess[e, 2 * a + 1, 2 * b] = sign * hxy
-                    hess[e, 2 * a + 1, 2 * b + 1] = sign * hyy
+            _edge_block(hess, e, hxx, hxy, hxy, hyy)
 
 
 def _bend_loop(edges, lv, EI, natural, measure, hessian, energy, grad, hess):
@@ -188,20 +194,13 @@ def _dashpot_loop(q, v, rest, beta_EA, jacobians, grad, damp, stiff):
             dxx, dxy, dyy = c * tx * tx, c * tx * ty, c * ty * ty
             sxx, sxy = cl * (tx * wx + rate * pxx), cl * (tx * wy + rate * pxy)
             syx, syy = cl * (ty * wx + rate * pxy), cl * (ty * wy + rate * pyy)
-            for a in range(2):
-                for b in range(2):
-                    sign = 1.0 if a == b else -1.0
-                    damp[e, 2 * a, 2 * b] = sign * dxx
-                    damp[e, 2 * a, 2 * b + 1] = sign * dxy
-                    damp[e, 2 * a + 1, 2 * b] = sign * dxy
-                    damp[e, 2 * a + 1, 2 * b + 1] = sign * dyy
-                    stiff[e, 2 * a, 2 * b] = sign * sxx
-                    stiff[e, 2 * a, 2 * b + 1] = sign * sxy
-                    stiff[e, 2 * a + 1, 2 * b] = sign * syx
-                    stiff[e, 2 * a + 1, 2 * b + 1] = sign * syy
+            _edge_block(damp, e, dxx, dxy, dxy, dyy)
+            _edge_block(stiff, e, sxx, sxy, syx, syy)
 
 
 if COMPILED:
+    # the helper first: the loops resolve it as a compiled function
+    _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)

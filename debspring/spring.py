@@ -49,15 +49,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import coupling
 from .beam import DiscreteBeam
 from .constraints import Constraints
-from . import coupling, newton
-from .contact import (ContactSet, HalfPlane, Obstacle, Polyline, PolynomialCurve,
-                      closest_on_polyline, impact_reset, tangent_of)
+from .contact import (
+    ContactSet,
+    HalfPlane,
+    Obstacle,
+    Polyline,
+    PolynomialCurve,
+    closest_on_polyline,
+    impact_reset,
+    tangent_of,
+)
+from .damping import dashpot_force, make_damped_integrator
 from .errors import ConvergenceError
 from .forces import Gravity, NodeForce, PointForce, ViscousDamping
 from .hand import PDHand, elastica_load
-from .damping import dashpot_force, make_damped_integrator
 from .scene import Scene, load_scene
 from .statics import buckle
 from .system import State, System
@@ -77,6 +85,12 @@ CONTACT_COMPLIANCE = 1e-7
 CONTACT_TOLERANCE = 5e-6
 #: Passes of the active sets (obstacles and cards) within one step.
 ACTIVE_SET_ITERATIONS = 16
+
+
+def _boxes_meet(p: Array, q: Array, margin: float) -> bool:
+    """Whether the bounding boxes of two node chains (N, 2) come within ``margin`` (m)."""
+    return bool(np.all(p.min(axis=0) <= q.max(axis=0) + margin)
+                and np.all(q.min(axis=0) <= p.max(axis=0) + margin))
 
 
 def _components(cards: list[int], links: coupling.CardContacts) -> list[list[int]]:
@@ -636,8 +650,7 @@ class CardSpring:
                 np.max(np.linalg.norm(c.state.velocities, axis=1)))
             for o in self._cards:
                 p = o.state.positions
-                if o.phase == REST and np.all(p.min(axis=0) <= q.max(axis=0) + reach) \
-                        and np.all(q.min(axis=0) <= p.max(axis=0) + reach):
+                if o.phase == REST and _boxes_meet(p, q, reach):
                     still.append(o)
         for o in still:
             q = o.state.positions
@@ -758,19 +771,18 @@ class CardSpring:
         steps = {}
         joint = {"force": np.zeros(0), "normal": {}, "tangential": {}}
         groups = _components(sorted(problems), links)
-        forces = np.zeros(len(coupling.make_rows(links, mu).contact))
         rows_all = coupling.make_rows(links, mu)
+        forces = np.zeros(len(rows_all.contact))
         for group in groups:
             if len(group) == 1:
                 k = group[0]
                 p = problems[k]
                 p.extra = None
-                res = newton.solve(p.linearise, p.residual, p.x0, p.tolerance,
-                                   self.integrator.newton_options, step_tol=p.step_tol, scale=p.scale)
-                if not res.converged:
+                step, residual = p.solve(self.integrator.newton_options)
+                if step is None:
                     raise ConvergenceError("a card's step did not converge", time=p.state.t,
-                                           dt=p.dt, residual=res.residual)
-                steps[k] = p.finish(res.x, res.iterations)
+                                           dt=p.dt, residual=residual)
+                steps[k] = step
                 continue
             mask = links.involving(group)
             sub = links.take(mask)
@@ -794,12 +806,9 @@ class CardSpring:
         thicknesses: the nodes of a are checked against the face of b, and the other way."""
         out = []
         idx = [c.index for c in moving]
-        boxes = {k: (positions[k].min(axis=0), positions[k].max(axis=0)) for k in idx}
-        margin = 2.0 * self.contact_thickness
         for x, a in enumerate(idx):
             for b in idx[x + 1:]:
-                (alo, ahi), (blo, bhi) = boxes[a], boxes[b]
-                if np.all(alo <= bhi + margin) and np.all(blo <= ahi + margin):
+                if _boxes_meet(positions[a], positions[b], 2.0 * self.contact_thickness):
                     out += [(a, b), (b, a)]
         return out
 
@@ -973,42 +982,30 @@ class CardSpring:
         """Wake a card held still in the hand or lying at rest when a moving card comes
         within reach of it in this step (it is then simulated and pushed back)."""
         moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
-        for c in cards:
-            if c in moving:
-                continue
-            q = c.state.positions
-            for o in moving:
-                if not self._can_wake(c, o):
-                    continue
-                p = o.state.positions
-                reach = 2.0 * dt * float(np.max(np.linalg.norm(o.state.velocities, axis=1))) + \
-                    self.contact_thickness
-                if not (np.all(p.min(axis=0) <= q.max(axis=0) + reach)
-                        and np.all(q.min(axis=0) <= p.max(axis=0) + reach)):
-                    continue
-                gap = min(self._gap(p, q, self.contact_thickness), self._gap(q, p, self.contact_thickness))
-                if gap < reach - self.contact_thickness:
-                    if c.phase == REST:
-                        c.phase = FLIGHT
-                        c.quiet_since = None
-                    c.awake = True
-                    break
+        self._wake_near(cards, {o.index: (o.state.positions, self.contact_thickness + 2.0 * dt *
+                                          float(np.max(np.linalg.norm(o.state.velocities, axis=1))))
+                                for o in moving})
 
     def _wake_touched(self, cards: list[_Card], trials: dict[int, _Trial]) -> bool:
         """Wake the still cards that a trial step's end positions penetrate."""
+        return self._wake_near(cards, {k: (tr.state.positions, self.contact_thickness)
+                                       for k, tr in trials.items()})
+
+    def _wake_near(self, cards: list[_Card], movers: dict[int, tuple[Array, float]]) -> bool:
+        """Wake each still card (not in ``movers``) that a mover may wake (_can_wake) and
+        comes closer to than its reach: ``movers`` maps a deck index to (positions (N, 2)
+        in m, reach in m); the reach counts from the card's mid-line, so a reach of one
+        contact thickness means touching. Returns whether any card woke."""
         woke = False
+        h = self.contact_thickness
         for c in cards:
-            if c.index in trials:
+            if c.index in movers:
                 continue
             q = c.state.positions
-            for k, tr in trials.items():
-                if not self._can_wake(c, self._cards[k]):
+            for k, (p, reach) in movers.items():
+                if not self._can_wake(c, self._cards[k]) or not _boxes_meet(p, q, reach):
                     continue
-                p = tr.state.positions
-                if not (np.all(p.min(axis=0) <= q.max(axis=0) + self.contact_thickness)
-                        and np.all(q.min(axis=0) <= p.max(axis=0) + self.contact_thickness)):
-                    continue
-                if min(self._gap(p, q, self.contact_thickness), self._gap(q, p, self.contact_thickness)) < 0.0:
+                if min(self._gap(p, q, h), self._gap(q, p, h)) < reach - h:
                     if c.phase == REST:
                         c.phase = FLIGHT
                         c.quiet_since = None
@@ -1088,13 +1085,11 @@ class CardSpring:
         worst = np.inf
         for i in moving:
             q = latest[i].positions
-            lo, hi = q.min(axis=0), q.max(axis=0)
             for o in cards:
                 if o.index == i:
                     continue
                 p = latest[o.index].positions
-                if np.all(p.min(axis=0) <= hi + self.contact_thickness) and \
-                        np.all(lo - self.contact_thickness <= p.max(axis=0)):
+                if _boxes_meet(p, q, self.contact_thickness):
                     worst = min(worst, self._gap(q, p, self.contact_thickness))
         return worst
 
