@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks
+from . import checks, kernels
 from .constraints import Constraints
 
 Array = NDArray[np.float64]
@@ -162,7 +162,17 @@ def closest_on_polyline(points: Array, chain: Array) -> tuple[Array, Array, NDAr
     """Exact closest points of ``points`` (M, 2) on the polyline ``chain`` (K, 2), m.
 
     Returns (distance (M,), closest point (M, 2), segment index (M,), parameter t (M,)).
+    Compiled by :mod:`debspring.kernels` where numba is available; this is the reference.
     """
+    if len(chain) > 1:
+        compiled = kernels.closest_on_polyline(points, chain)
+        if compiled is not None:
+            return compiled
+    return _closest_numpy(points, chain)
+
+
+def _closest_numpy(points: Array, chain: Array) -> tuple[Array, Array, NDArray[np.int64], Array]:
+    """NumPy reference of :func:`closest_on_polyline`."""
     a = chain[:-1]
     d = chain[1:] - a
     rel = points[:, None, :] - a[None]

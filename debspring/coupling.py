@@ -320,12 +320,16 @@ def _project_columns(problem: StepProblem, columns: Array) -> Array:
 
 def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
                 thickness: float, max_iterations: int = MAX_ITERATIONS,
-                compliance: float = 0.0) -> JointSolution | None:
+                compliance: float = 0.0, start: dict[int, Array] | None = None
+                ) -> JointSolution | None:
     """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
     together with the multipliers of their contact rows; None when it does not converge
     (the caller halves the step). ``compliance`` (m/N) lets a contact end lambda *
     compliance deep: a stiff spring in series with each row, which keeps the multipliers
-    bounded where rows nearly contradict each other (faces folded around each other)."""
+    bounded where rows nearly contradict each other (faces folded around each other).
+    ``start`` (by deck index) replaces a card's first guess x0 (a warm start from the last
+    active-set pass); its tolerance stays the one a cold start would set (see
+    :meth:`~debspring.integrators.StepProblem.cold_tolerance`)."""
     rows = make_rows(contacts, friction)
     n_rows = len(rows.contact)
     cards = sorted(problems)
@@ -341,7 +345,8 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     # row values: thickness along n, the start's relative position along tau (stick)
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
     c = (value - _relative(contacts, rows, qeb)) / h
-    x = {k: problems[k].x0.copy() for k in cards}
+    start = start or {}
+    x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
     # the contact compliance, in the rows' velocity units: gap error = compliance * lambda
     beta_a = np.array([problems[k].stencil.beta_end for k in contacts.a[rows.contact]]) \
         if n_rows else np.zeros(0)
@@ -351,6 +356,9 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     lam[~rows.tangential] = np.maximum(contacts.force_n, 0.0)
     lam[rows.tangential] = contacts.force_t[c_idx[rows.tangential]]
     tol: dict[int, float] = {}
+    for k in start:
+        problems[k].extra = (D[k].T @ lam).reshape(-1, 2)
+        tol[k] = problems[k].cold_tolerance()
     last: dict[int, float] = {}
     for it in range(max_iterations + 1):
         lin = {}
@@ -464,15 +472,15 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
 
 
 def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
-                ) -> tuple[CardContacts, int]:
+                ) -> tuple[CardContacts, NDArray[np.bool_]]:
     """The active-set rules after a solve: contacts whose normal force turned tensile leave
     (unless they joined in this step), sticks that need more than mu lambda_n slip, slips
     whose friction would drive the slip stick (at most two switches a step). ``rel_slip`` (m,) is the
     relative tangential velocity tau . (v_a - v_b) of each contact over the step, m/s.
-    Returns the new contacts and how many changed."""
+    Returns the new contacts and which of the given ones changed (left or switched)."""
     # a contact that joined in this step stays for the step, so the passes end
     leave = (contacts.force_n < 0.0) & ~contacts.fresh
-    changes = int(leave.sum())
+    changed = leave.copy()
     if friction > 0.0:
         may = contacts.switches < 2
         to_slip = contacts.stick & (np.abs(contacts.force_t) > friction * np.maximum(contacts.force_n, 0.0)) \
@@ -482,8 +490,8 @@ def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
         contacts.stick[to_slip] = False
         contacts.stick[to_stick] = True
         contacts.switches[to_slip | to_stick] += 1
-        changes += int(to_slip.sum() + to_stick.sum())
-    return contacts.take(~leave), changes
+        changed |= to_slip | to_stick
+    return contacts.take(~leave), changed
 
 
 def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> tuple[Array, Array]:

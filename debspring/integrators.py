@@ -227,6 +227,12 @@ class StepProblem:
         self._last["x"], self._last["f"] = x, f
         return r.ravel(), elastic, ext
 
+    def cold_tolerance(self) -> float:
+        """The tolerance a solve from x0 sets itself (relative to its first residual): a
+        warm start begins with a small residual, and a tolerance relative to that would
+        ask for more than round-off allows."""
+        return self.tolerance(float(np.abs(self.residual(self.x0) * self.scale).max()))
+
     def residual(self, x: Array) -> Array:
         """r(x), without the Jacobian."""
         return self.forces(x, False)[0]
@@ -247,10 +253,15 @@ class StepProblem:
         ab[DIAGONAL_ROW] += self.dof_masses
         return r, ab
 
-    def solve(self, options: NewtonOptions) -> tuple[StepResult | None, float]:
+    def solve(self, options: NewtonOptions, start: Array | None = None
+              ) -> tuple[StepResult | None, float]:
         """Newton on this problem alone: (the step, residual), or (None, residual) when it
-        does not converge."""
-        res = newton.solve(self.linearise, self.residual, self.x0, self.tolerance, options,
+        does not converge. ``start`` is a first guess other than x0 (a warm start from a
+        nearby solution); the tolerance stays the cold solve's (:meth:`cold_tolerance`)."""
+        tol, x = self.tolerance, self.x0
+        if start is not None:
+            tol, x = self.cold_tolerance(), start
+        res = newton.solve(self.linearise, self.residual, x, tol, options,
                            step_tol=self.step_tol, scale=self.scale)
         if not res.converged:
             return None, res.residual

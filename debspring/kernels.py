@@ -198,6 +198,30 @@ def _dashpot_loop(q, v, rest, beta_EA, jacobians, grad, damp, stiff):
             _edge_block(stiff, e, sxx, sxy, syx, syy)
 
 
+def _closest_loop(points, chain, dist, point, segment, param):
+    # the arithmetic of contact.closest_on_polyline, point by point; the first of equal
+    # distances wins, as with argmin
+    for m in range(points.shape[0]):
+        px, py = points[m, 0], points[m, 1]
+        best = np.inf
+        for k in range(chain.shape[0] - 1):
+            ax, ay = chain[k, 0], chain[k, 1]
+            dx, dy = chain[k + 1, 0] - ax, chain[k + 1, 1] - ay
+            rx, ry = px - ax, py - ay
+            dd = dx * dx + dy * dy
+            t = (rx * dx + ry * dy) / (dd if dd > 0.0 else 1.0)
+            t = min(max(t, 0.0), 1.0)
+            ex, ey = rx - t * dx, ry - t * dy
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best = d2
+                segment[m] = k
+                param[m] = t
+                point[m, 0] = ax + t * dx
+                point[m, 1] = ay + t * dy
+        dist[m] = np.sqrt(best)
+
+
 if COMPILED:
     # the helper first: the loops resolve it as a compiled function
     _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
@@ -206,6 +230,7 @@ if COMPILED:
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
     _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
     _dashpot_loop = numba.njit(cache=True)(_dashpot_loop)
+    _closest_loop = numba.njit(cache=True)(_closest_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -290,3 +315,16 @@ def axial_dashpots(positions, velocities, rest_lengths, beta_EA, jacobians=True)
                   np.ascontiguousarray(velocities, dtype=float), rest_lengths, float(beta_EA),
                   jacobians, grad, damp, stiff)
     return (grad, damp, stiff) if jacobians else (grad, None, None)
+
+
+def closest_on_polyline(points, chain):
+    """:func:`debspring.contact.closest_on_polyline`, compiled; None where numba is absent
+    (a few NumPy operations on (M, K) arrays cost ~60 us at card sizes, the loop ~2 us)."""
+    if not COMPILED:
+        return None
+    m = len(points)
+    dist, point = np.empty(m), np.empty((m, 2))
+    segment, param = np.empty(m, np.int64), np.empty(m)
+    _closest_loop(np.ascontiguousarray(points, dtype=float), np.ascontiguousarray(chain, dtype=float),
+                  dist, point, segment, param)
+    return dist, point, segment, param

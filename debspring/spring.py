@@ -234,8 +234,9 @@ class CardSummary:
     leave_time: float | None = None
     ejection_speed: float | None = None
     ejection_angle: float | None = None        # degrees from +x, counter-clockwise
-    first_ground_time: float | None = None
+    first_ground_time: float | None = None     # first landing: on the floor or the pile
     first_ground_x: float | None = None
+    landed_on: str | None = None               # "floor" or "card k"
     rest_time: float | None = None
     rest_center: tuple[float, float] | None = None
     rest_angle: float | None = None            # chord angle, degrees
@@ -245,7 +246,7 @@ class CardSummary:
     def as_dict(self) -> dict[str, Any]:
         out = {k: getattr(self, k) for k in (
             "index", "face", "release_time", "leave_time", "ejection_speed", "ejection_angle",
-            "first_ground_time", "first_ground_x", "rest_time", "rest_center", "rest_angle",
+            "first_ground_time", "first_ground_x", "landed_on", "rest_time", "rest_center", "rest_angle",
             "rest_speed")}
         out["energy"] = self.budget.as_dict()
         return out
@@ -631,12 +632,15 @@ class CardSpring:
 
     # -- phases II and III ---------------------------------------------------------------------
     def _obstacles(self, c: _Card, frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
-        """What holds card ``c`` by mass modification: the ground, the thumb, behind the
-        last card the frozen stack, behind a held card the next card if it is held still,
+        """What holds card ``c`` by mass modification: the ground; in the hand and in the
+        release the thumb and, behind the last card, the frozen stack (a card in flight
+        has left both for good); behind a held card the next card if it is held still;
         and cards at rest (moving cards are coupled instead, :mod:`debspring.coupling`)."""
-        obs: dict[str, Obstacle] = {"ground": self.ground, "thumb": self.thumb}
-        if c.index in frozen:
-            obs["stack"] = frozen[c.index]
+        obs: dict[str, Obstacle] = {"ground": self.ground}
+        if c.phase in (HELD, RELEASE):
+            obs["thumb"] = self.thumb
+            if c.index in frozen:
+                obs["stack"] = frozen[c.index]
         behind = self._cards[c.index + 1] if c.index + 1 < len(self._cards) else None
         still = []
         if c.phase == HELD and behind is not None and behind.phase == HELD and not behind.awake:
@@ -663,83 +667,98 @@ class CardSpring:
 
     def _step_group(self, moving: list[_Card], frozen, dt: float,
                     links: coupling.CardContacts) -> tuple[dict[int, _Trial], dict[int, System],
-                                                           coupling.CardContacts, dict]:
+                                                           coupling.CardContacts]:
         """One step of the moving cards: each against its obstacles by mass modification,
         cards that touch jointly (:func:`debspring.coupling.joint_solve`), the active sets
-        of both iterated to consistency within the step."""
+        of both iterated to consistency within the step.
+
+        A pass re-solves only the cards whose contacts changed in the pass before, with
+        every card they touch (the others' trial steps stand), each from its last trial
+        (a warm start: it is near, so Newton takes a step or two instead of four to six)."""
         masses = self.beam.masses
         mu = self.scene.deck.card_friction
         h_c = self.contact_thickness
-        q0 = {c.index: c.state.positions for c in moving}
-        obstacles = {c.index: self._obstacles(c, frozen) for c in moving}
+        cards = {c.index: c for c in moving}
+        q0 = {k: c.state.positions for k, c in cards.items()}
+        obstacles = {k: self._obstacles(c, frozen) for k, c in cards.items()}
         sets = {}
-        for c in moving:
+        for k, c in cards.items():
             cs = c.contacts.copy()
-            cs.drop([k for k in cs.states if k not in obstacles[c.index]])
-            cs.prepare(obstacles[c.index], q0[c.index], dt)
+            cs.drop([key for key in cs.states if key not in obstacles[k]])
+            cs.prepare(obstacles[k], q0[k], dt)
             cs.begin_step()
-            sets[c.index] = cs
+            sets[k] = cs
+        info, starts, v_reset, systems, steps = {}, {}, {}, {}, {}
+        used, v_eval = {}, {}
+        joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
+        warm: dict[int, Array] = {}
+        dirty = set(cards)
         resolved = False
         for _ in range(ACTIVE_SET_ITERATIONS):
-            problems, systems, starts, info = {}, {}, {}, {}
             weights = {}
-            for c in moving:
-                k = c.index
-                cs = sets[k]
+            for k in dirty:
+                c, cs = cards[k], sets[k]
                 cons = cs.constraints(c.base)
                 v_start, de_n = impact_reset(c.state.velocities, cs, masses, obstacles[k])
                 starts[k] = v_start
                 weights[k] = cons.weights(masses)
                 # a held card pushed by the released one settles under implicit Euler: the
                 # midpoint rule leaves the stiff modes the push excites ringing
-                # on the floor or a card implicit Euler settles the plastic contacts; a
-                # card that bounces back into the air flies with the midpoint rule again
-                touching = c.contacts.any_active() or self._touches(c.index)
-                midpoint = self.midpoint and not (c.landed and touching) and c.phase != HELD
+                # once out of the hand, a card touching the floor or another card settles
+                # its plastic contacts under implicit Euler (the midpoint rule turns a
+                # held node's velocity into +-v from step to step); a card that bounces
+                # back into the air flies with the midpoint rule again
+                touching = c.contacts.any_active() or self._touches(k)
+                settling = touching and (c.landed or c.phase == FLIGHT)
+                midpoint = self.midpoint and not settling and c.phase != HELD
                 friction = cs.friction(obstacles[k], v_start if midpoint else None)
                 info[k] = (cons, de_n, midpoint, friction)
-            v_reset = coupling.plastic_reset(starts, weights, links, q0, h_c, dt)
-            for c in moving:
-                k = c.index
+            own = links.take(links.involving(dirty)) if len(links) else links
+            v_reset.update(coupling.plastic_reset({k: starts[k] for k in dirty}, weights, own,
+                                                  q0, h_c, dt))
+            problems = {}
+            for k in dirty:
+                c = cards[k]
                 cons, de_n, midpoint, friction = info[k]
                 integ = self.integrator if midpoint else self.landing_integrator
                 systems[k] = System(self.beam, self._forces(c) + list(friction.values()))
                 start = State(c.state.t, q0[k], v_reset[k], c.state.previous)
                 problems[k] = integ.problem(systems[k], start, dt, cons)
-            steps, joint = self._solve_components(problems, links, mu, h_c)
+            self._solve_components(problems, links, mu, h_c, steps, joint, warm)
             # obstacles: join / leave / friction loads, per card
-            changed = False
-            v_eval, used = {}, {}
-            for c in moving:
-                k = c.index
+            changed: set[int] = set()
+            for k in dirty:
                 cons, de_n, midpoint, friction = info[k]
                 s1 = steps[k].state
-                impulse = masses[:, None] * (starts[k] - c.state.velocities) / dt
+                impulse = masses[:, None] * (starts[k] - cards[k].state.velocities) / dt
                 v_mean = 0.5 * (v_reset[k] + s1.velocities) if midpoint else s1.velocities
                 v_eval[k] = v_mean
                 used[k] = sets[k].copy()
                 upd = sets[k].update(obstacles[k], q0[k], starts[k], s1.positions, s1.velocities,
                                      steps[k].reaction + impulse, dt, v_mean)
-                changed |= upd.changed or upd.friction_change >= 5e-2
+                if upd.changed or upd.friction_change >= 5e-2:
+                    changed.add(k)
             # cards: the multipliers' signs and Coulomb's cone, then new penetrations
             if len(links):
-                coupling.store_forces(links, mu, joint["force"])
                 _, slip = coupling.relative_velocity(links, v_eval)
-                links, n_changed = coupling.apply_rules(links, mu, slip)
-                changed |= n_changed > 0
+                before = links
+                links, moved = coupling.apply_rules(links, mu, slip)
+                changed.update(before.a[moved].tolist() + before.b[moved].tolist())
             q1 = {k: s.state.positions for k, s in steps.items()}
             for a, b in self._pairs(moving, q1):
+                if a not in dirty and b not in dirty:
+                    continue   # neither moved since the last pass: nothing new between them
                 new = coupling.detect(a, b, q0, q1, h_c, links)
                 if len(new):
                     links = links.join(new)
-                    changed = True
+                    changed.update((a, b))
                     self._lift_off_ground(sets[a], new)
             if not changed:
                 resolved = True
                 break
+            dirty = set().union(*(g for g in _components(sorted(cards), links) if changed & set(g)))
         trials = {}
-        for c in moving:
-            k = c.index
+        for k, c in cards.items():
             cons, de_n, midpoint, friction = info[k]
             s1 = steps[k].state
             t, q, v = self._eval_point(c.state, s1, v_reset[k], midpoint)
@@ -753,7 +772,7 @@ class CardSpring:
                                extra, resolved, impulse, midpoint, next_contacts=sets[k])
             trials[k].card_reset = 0.5 * float(np.einsum("n,na,na->", masses, v_reset[k], v_reset[k])
                                                - np.einsum("n,na,na->", masses, starts[k], starts[k]))
-        return trials, systems, links, joint
+        return trials, systems, links
 
     def _lift_off_ground(self, contacts: ContactSet, new: coupling.CardContacts) -> None:
         """A node that lands on another card is held by that card, not by the ground under
@@ -765,41 +784,45 @@ class CardSpring:
         g.mode[new.node[up]] = 0
 
     def _solve_components(self, problems: dict, links: coupling.CardContacts, mu: float,
-                          thickness: float) -> tuple[dict, dict]:
-        """Solve every set of cards joined by contacts together, lone cards alone; raise
-        ConvergenceError (the world step is halved) when a solve fails."""
-        steps = {}
-        joint = {"force": np.zeros(0), "normal": {}, "tangential": {}}
-        groups = _components(sorted(problems), links)
-        rows_all = coupling.make_rows(links, mu)
-        forces = np.zeros(len(rows_all.contact))
-        for group in groups:
+                          thickness: float, steps: dict, joint: dict, warm: dict) -> None:
+        """Solve the cards of ``problems`` (by deck index; whole components of ``links``),
+        every set joined by contacts together, lone cards alone, each from its ``warm``
+        start where there is one; write the steps into ``steps``, the contact forces on
+        each card into ``joint`` and the multipliers onto ``links``; the solutions become
+        the next warm starts. Raise ConvergenceError (the world step is halved) when a
+        solve fails."""
+        options = self.integrator.newton_options
+        for group in _components(sorted(problems), links):
             if len(group) == 1:
                 k = group[0]
                 p = problems[k]
                 p.extra = None
-                step, residual = p.solve(self.integrator.newton_options)
+                step, residual = p.solve(options, warm.get(k))
                 if step is None:
                     raise ConvergenceError("a card's step did not converge", time=p.state.t,
                                            dt=p.dt, residual=residual)
                 steps[k] = step
+                warm[k] = step.state.velocities.ravel()
+                joint["normal"].pop(k, None)
+                joint["tangential"].pop(k, None)
                 continue
             mask = links.involving(group)
             sub = links.take(mask)
             sol = coupling.joint_solve({k: problems[k] for k in group}, sub, mu, thickness,
-                                       compliance=CONTACT_COMPLIANCE)
+                                       compliance=CONTACT_COMPLIANCE,
+                                       start={k: warm[k] for k in group if k in warm})
             if sol is None:
                 p = problems[group[0]]
                 raise ConvergenceError(f"the joint step of cards {group} did not converge",
                                        time=p.state.t, dt=p.dt, residual=float("inf"))
             for k in group:
                 steps[k] = problems[k].finish(sol.x[k], sol.iterations)
+                warm[k] = sol.x[k]
                 joint["normal"][k] = sol.normal[k]
                 joint["tangential"][k] = sol.tangential[k]
-            # the group's multipliers back in the order of all rows
-            forces[np.isin(rows_all.contact, np.flatnonzero(mask))] = sol.force
-        joint["force"] = forces
-        return steps, joint
+            coupling.store_forces(sub, mu, sol.force)
+            links.force_n[mask] = sub.force_n
+            links.force_t[mask] = sub.force_t
 
     def _pairs(self, moving: list[_Card], positions: dict[int, Array]) -> list[tuple[int, int]]:
         """Ordered pairs (a, b) of moving cards whose boxes overlap within two contact
@@ -1023,7 +1046,7 @@ class CardSpring:
             q0 = {c.index: c.state.positions for c in moving}
             links = self.links.take(self.links.involving(idx)) if len(self.links) else self.links
             links = coupling.refresh(links, q0)
-            trials, systems, links, _ = self._step_group(moving, frozen, dt, links)
+            trials, systems, links = self._step_group(moving, frozen, dt, links)
             # a still card the step ran into joins it, and the step is taken again
             if not self._wake_touched(cards, trials):
                 break
@@ -1127,11 +1150,7 @@ class CardSpring:
                     c.damping = sc.flight.damping
                     c.quiet_since = None
             if c.phase in (RELEASE, FLIGHT) and s.first_ground_time is None:
-                g = c.contacts.states.get("ground")
-                if g is not None and g.active.any():
-                    c.landed = True
-                    s.first_ground_time = t
-                    s.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
+                self._landing(c, cards, t)
             if c.phase == FLIGHT:
                 touching = c.contacts.any_active() or self._touches(c.index)
                 if touching and float(speed.max()) < sc.flight.rest_speed:
@@ -1158,6 +1177,30 @@ class CardSpring:
                     t >= prev.summary.release_time + sc.deck.release_interval - 1e-12:
                 self._release(c, t)
                 break
+
+    def _landing(self, c: _Card, cards: list[_Card], t: float) -> None:
+        """Record where card ``c`` first lands: on the floor, or, out of the hand, on a
+        card that has landed (the pile)."""
+        g = c.contacts.states.get("ground")
+        if g is not None and g.active.any():
+            c.landed = True
+            c.summary.first_ground_time, c.summary.landed_on = t, "floor"
+            c.summary.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
+            return
+        if c.phase != FLIGHT:
+            return
+        down = [o for o in cards if o.landed and o.index != c.index]
+        for o in down:
+            st = c.contacts.states.get(f"card{o.index}")
+            nodes = np.flatnonzero(st.active) if st is not None else np.zeros(0, np.int64)
+            mine = self.links.node[(self.links.a == c.index) & (self.links.b == o.index)]
+            theirs = self.links.segment[(self.links.a == o.index) & (self.links.b == c.index)]
+            nodes = np.concatenate([nodes, mine, theirs])
+            if nodes.size:
+                c.landed = True
+                c.summary.first_ground_time, c.summary.landed_on = t, f"card {o.index}"
+                c.summary.first_ground_x = float(np.mean(c.state.positions[nodes, 0]))
+                return
 
     def _rest_pile(self, c: _Card, cards: list[_Card], t: float) -> None:
         """Put card ``c`` to rest with every card it lies in contact with, once all of them

@@ -116,3 +116,19 @@ def test_polyline_obstacle_capsule_gap():
     prox = card.query(np.array([[0.5, 0.5e-3], [0.5, 0.1e-3]]))
     np.testing.assert_allclose(prox.gap, [0.2e-3, -0.2e-3], atol=1e-15)
     np.testing.assert_allclose(prox.normal, [[0, 1], [0, 1]], atol=1e-12)
+
+
+def test_compiled_closest_points_match_the_numpy_reference():
+    # the compiled loop of closest_on_polyline against its NumPy reference, including a
+    # zero-length segment and points past both ends of the chain
+    from debspring.contact import _closest_numpy
+    rng = np.random.default_rng(3)
+    for trial in range(50):
+        chain = np.cumsum(rng.standard_normal((12, 2)), axis=0)
+        if trial % 2:
+            chain[4] = chain[3]
+        pts = 3.0 * rng.standard_normal((9, 2))
+        got, ref = closest_on_polyline(pts, chain), _closest_numpy(pts, chain)
+        np.testing.assert_array_equal(got[2], ref[2])
+        for x, y in zip(got, ref):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-14)
