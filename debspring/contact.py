@@ -67,6 +67,11 @@ Array = NDArray[np.float64]
 FREE, CONTACT, STICK = 0, 1, 2
 #: Stick/slip switches a node may make within one step (the passes then end).
 MAX_SWITCHES = 2
+#: Relative slack of the Coulomb cone for a sticking contact: it slips once |R_t| exceeds
+#: mu R_n (1 + CONE_TOLERANCE). A node held exactly on the cone (a sliding node brought to
+#: a stop within the step) otherwise flips between stick and slip on round-off, a pass of
+#: the active set each time; 1e-3 of the friction force is far below what the tests see.
+CONE_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -675,7 +680,7 @@ class ContactSet:
         mu = obs.friction
         switches = self._switches.setdefault(key, np.zeros(self.n_nodes, np.int64))
         may = keep & (switches < MAX_SWITCHES)
-        limit = mu * np.maximum(rn, 0.0)
+        limit = mu * np.maximum(rn, 0.0) * (1.0 + CONE_TOLERANCE)
         to_slip = may & (st.mode == STICK) & (np.abs(rt) > limit)
         vt = np.einsum("na,na->n", v_mean - st.surface_velocity, tangent_of(st.normal))
         to_stick = may & (st.mode == CONTACT) & (st.slip * vt > 0.0)

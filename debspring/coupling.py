@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 
 from . import newton
 from .banded import HALF_BANDWIDTH
-from .contact import closest_on_polyline, tangent_of
+from .contact import CONE_TOLERANCE, closest_on_polyline, tangent_of
 from .integrators import StepProblem
 
 Array = NDArray[np.float64]
@@ -320,8 +320,8 @@ def _project_columns(problem: StepProblem, columns: Array) -> Array:
 
 def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
                 thickness: float, max_iterations: int = MAX_ITERATIONS,
-                compliance: float = 0.0, start: dict[int, Array] | None = None
-                ) -> JointSolution | None:
+                compliance: float = 0.0, start: dict[int, Array] | None = None,
+                fixed: dict[int, Array] | None = None) -> JointSolution | None:
     """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
     together with the multipliers of their contact rows; None when it does not converge
     (the caller halves the step). ``compliance`` (m/N) lets a contact end lambda *
@@ -329,13 +329,16 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     bounded where rows nearly contradict each other (faces folded around each other).
     ``start`` (by deck index) replaces a card's first guess x0 (a warm start from the last
     active-set pass); its tolerance stays the one a cold start would set (see
-    :meth:`~debspring.integrators.StepProblem.cold_tolerance`)."""
+    :meth:`~debspring.integrators.StepProblem.cold_tolerance`). ``fixed`` maps cards at
+    rest (deck indices) to their positions (N, 2), m: partners of infinite mass, whose
+    nodes and faces are rows on the moving cards alone."""
     rows = make_rows(contacts, friction)
     n_rows = len(rows.contact)
     cards = sorted(problems)
     A, D = {}, {}
-    q0 = {k: problems[k].state.positions for k in cards}
-    qeb = {k: problems[k].stencil.q_end_base for k in cards}
+    fixed = fixed or {}
+    q0 = {**fixed, **{k: problems[k].state.positions for k in cards}}
+    qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
     for k in cards:
         p = problems[k]
         n = p.system.beam.n_nodes
@@ -348,8 +351,9 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     start = start or {}
     x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
     # the contact compliance, in the rows' velocity units: gap error = compliance * lambda
-    beta_a = np.array([problems[k].stencil.beta_end for k in contacts.a[rows.contact]]) \
-        if n_rows else np.zeros(0)
+    # the moving side's scheme (a's, or b's where a is at rest)
+    mover = np.where(np.isin(contacts.a, cards), contacts.a, contacts.b)[rows.contact]
+    beta_a = np.array([problems[k].stencil.beta_end for k in mover]) if n_rows else np.zeros(0)
     soft = compliance / (beta_a * h)
     lam = np.zeros(n_rows)
     c_idx = rows.contact
@@ -416,6 +420,14 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     return JointSolution(x, lam, normal, tangential, it)
 
 
+def card_forces(contacts: CardContacts, friction: float, card: int, n_nodes: int) -> Array:
+    """The contact force (N, 2), N, on each node of ``card`` from the multipliers kept on
+    the contacts (:func:`store_forces`)."""
+    rows = make_rows(contacts, friction)
+    lam = np.where(rows.tangential, contacts.force_t[rows.contact], contacts.force_n[rows.contact])
+    return (_row_matrix(contacts, rows, rows.d, card, n_nodes).T @ lam).reshape(-1, 2)
+
+
 def store_forces(contacts: CardContacts, friction: float, lam: Array) -> None:
     """Keep the multipliers of a solve on the contacts (normal, and tangential of the
     sticking ones)."""
@@ -427,13 +439,17 @@ def store_forces(contacts: CardContacts, friction: float, lam: Array) -> None:
 
 def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
                   contacts: CardContacts, positions: dict[int, Array], thickness: float,
-                  dt: float) -> dict[int, Array]:
+                  dt: float, fixed=(), impulse: Array | None = None) -> dict[int, Array]:
     """Start-of-step velocities with the approach of every contact cancelled by equal and
     opposite impulses: the relative normal velocity becomes -gap/dt (the step then closes
     the gap exactly), a perfectly plastic impact (Moreau 1988). Only compressive impulses
     are applied. ``weights`` are each card's modified inverse masses W = S/m (N, 2, 2) in
-    1/kg, so a node the hand or the ground holds is not moved along its constraint."""
+    1/kg, so a node the hand or the ground holds is not moved along its constraint.
+    ``fixed`` are cards at rest (deck indices, in ``positions``): still, of infinite mass.
+    ``impulse`` (m,), when given, receives each contact's normal impulse, N s."""
     out = {k: v.copy() for k, v in velocities.items()}
+    if impulse is not None:
+        impulse[:] = 0.0
     if not len(contacts):
         return out
     rows = make_rows(contacts, 0.0)
@@ -441,6 +457,7 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
     target = -gap / dt
     active = np.ones(len(rows.contact), bool)
     cards = sorted(velocities)
+    velocities = {**velocities, **{k: np.zeros_like(positions[k]) for k in fixed}}
     for _ in range(4):
         sub = Rows(rows.contact[active], rows.tangential[active], rows.e[active], rows.d[active])
         if not len(sub.contact):
@@ -465,6 +482,8 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
         if np.all(p >= 0.0):
             for k in cards:
                 out[k] = velocities[k] + (mats[k] @ p).reshape(-1, 2)
+            if impulse is not None:
+                impulse[sub.contact] = p
             return out
         idx = np.flatnonzero(active)
         active[idx[p < 0.0]] = False
@@ -483,8 +502,8 @@ def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
     changed = leave.copy()
     if friction > 0.0:
         may = contacts.switches < 2
-        to_slip = contacts.stick & (np.abs(contacts.force_t) > friction * np.maximum(contacts.force_n, 0.0)) \
-            & may & ~leave
+        limit = friction * np.maximum(contacts.force_n, 0.0) * (1.0 + CONE_TOLERANCE)
+        to_slip = contacts.stick & (np.abs(contacts.force_t) > limit) & may & ~leave
         contacts.slip[to_slip] = np.sign(contacts.force_t[to_slip])
         to_stick = ~contacts.stick & (contacts.slip * rel_slip > 0.0) & may & ~leave
         contacts.stick[to_slip] = False

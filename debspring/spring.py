@@ -23,8 +23,9 @@ Lagrange multipliers, equal and opposite forces and exact Coulomb stick/slip. Tw
 of still card are obstacles instead, held by mass modification like the ground: the card
 behind a held card, which the hand and the rest of the deck hold still (so a push does
 not run down the deck; the card directly behind the released one is simulated and pushed
-back), and a card at rest on the floor until a card faster than the rest speed reaches
-it, which wakes it. A step whose card contact ends deeper than CONTACT_TOLERANCE is halved.
+back), and a card at rest on the floor (or on resting cards) until the load of the moving
+cards on it is more than Coulomb friction under it can hold (:meth:`CardSpring._wake_loaded`),
+which wakes it. A step whose card contact ends deeper than CONTACT_TOLERANCE is halved.
 
 Energy budget. Per card and step the work of every force is summed with the scheme's own
 quadrature (midpoint: h F(q_mid, v_mid) . v_mid, which is exact for the discrete-gradient
@@ -634,8 +635,9 @@ class CardSpring:
     def _obstacles(self, c: _Card, frozen: dict[int, PolynomialCurve]) -> dict[str, Obstacle]:
         """What holds card ``c`` by mass modification: the ground; in the hand and in the
         release the thumb and, behind the last card, the frozen stack (a card in flight
-        has left both for good); behind a held card the next card if it is held still;
-        and cards at rest (moving cards are coupled instead, :mod:`debspring.coupling`)."""
+        has left both for good); and behind a held card the next card if it is held
+        still. Moving cards and cards at rest are coupled instead (:mod:`debspring.coupling`;
+        a card at rest is a still partner of infinite mass, :meth:`_resting_near`)."""
         obs: dict[str, Obstacle] = {"ground": self.ground}
         if c.phase in (HELD, RELEASE):
             obs["thumb"] = self.thumb
@@ -647,39 +649,53 @@ class CardSpring:
             # the card behind a held card is held still by the hand and the deck: an
             # obstacle (its reaction goes to the hand), so a push does not run down the deck
             still.append(behind)
-        if c.phase != HELD:
-            # cards at rest are obstacles until something faster than the rest speed wakes them
-            q = c.state.positions
-            reach = self.contact_thickness + 2.0 * self.dt_max * float(
-                np.max(np.linalg.norm(c.state.velocities, axis=1)))
-            for o in self._cards:
-                p = o.state.positions
-                if o.phase == REST and _boxes_meet(p, q, reach):
-                    still.append(o)
         for o in still:
             q = o.state.positions
             obs[f"card{o.index}"] = Polyline(f"card{o.index}", o.index, q, np.zeros_like(q),
                                              self.contact_thickness, self.scene.deck.card_friction)
         return obs
 
+    def _resting_near(self, moving: list[_Card], cards: list[_Card], dt: float) -> dict[int, Array]:
+        """The cards at rest that a moving card may reach in a step of ``dt`` (s), by deck
+        index: their positions (N, 2), m. They take part in the card-card contact as still
+        partners (both passes: a moving card's nodes on their face and their nodes, the
+        corners of a card lying on the floor, on its face) until the load on them wakes
+        them (:meth:`_wake_loaded`)."""
+        out = {}
+        for c in moving:
+            q = c.state.positions
+            reach = self.contact_thickness + 2.0 * dt * float(
+                np.max(np.linalg.norm(c.state.velocities, axis=1)))
+            for o in cards:
+                if o.phase == REST and o.index not in out and _boxes_meet(o.state.positions, q, reach):
+                    out[o.index] = o.state.positions
+        return out
+
     def _forces(self, c: _Card) -> list:
         return self._held_forces(c.hand, c.damping)
 
-    def _step_group(self, moving: list[_Card], frozen, dt: float,
-                    links: coupling.CardContacts) -> tuple[dict[int, _Trial], dict[int, System],
-                                                           coupling.CardContacts]:
+    def _step_group(self, moving: list[_Card], frozen, dt: float, links: coupling.CardContacts,
+                    fixed: dict[int, Array]) -> tuple[dict[int, _Trial], dict[int, System],
+                                                      coupling.CardContacts, dict]:
         """One step of the moving cards: each against its obstacles by mass modification,
         cards that touch jointly (:func:`debspring.coupling.joint_solve`), the active sets
         of both iterated to consistency within the step.
 
         A pass re-solves only the cards whose contacts changed in the pass before, with
         every card they touch (the others' trial steps stand), each from its last trial
-        (a warm start: it is near, so Newton takes a step or two instead of four to six)."""
+        (a warm start: it is near, so Newton takes a step or two instead of four to six).
+
+        ``fixed``: cards at rest in reach (deck index -> positions), still contact partners.
+        Returns the trials, the systems, the contacts and the load of the step's impact
+        impulses on the fixed cards (N, over dt, by (fixed card, moving card))."""
         masses = self.beam.masses
         mu = self.scene.deck.card_friction
         h_c = self.contact_thickness
         cards = {c.index: c for c in moving}
-        q0 = {k: c.state.positions for k, c in cards.items()}
+        q0 = {**fixed, **{k: c.state.positions for k, c in cards.items()}}
+        still_v = {k: np.zeros_like(p) for k, p in fixed.items()}
+        still_w = {k: np.zeros((len(p), 2, 2)) for k, p in fixed.items()}
+        impact: dict[tuple[int, int], Array] = {}
         obstacles = {k: self._obstacles(c, frozen) for k, c in cards.items()}
         sets = {}
         for k, c in cards.items():
@@ -713,9 +729,12 @@ class CardSpring:
                 midpoint = self.midpoint and not settling and c.phase != HELD
                 friction = cs.friction(obstacles[k], v_start if midpoint else None)
                 info[k] = (cons, de_n, midpoint, friction)
-            own = links.take(links.involving(dirty)) if len(links) else links
-            v_reset.update(coupling.plastic_reset({k: starts[k] for k in dirty}, weights, own,
-                                                  q0, h_c, dt))
+            own = links.take(self._touching(links, dirty)) if len(links) else links
+            kicks = np.zeros(len(own))
+            reset = coupling.plastic_reset({k: starts[k] for k in dirty}, {**weights, **still_w},
+                                           own, q0, h_c, dt, fixed, kicks)
+            v_reset.update({k: reset[k] for k in dirty})
+            self._impact_on_fixed(own, kicks, fixed, dirty, dt, impact)
             problems = {}
             for k in dirty:
                 c = cards[k]
@@ -724,7 +743,7 @@ class CardSpring:
                 systems[k] = System(self.beam, self._forces(c) + list(friction.values()))
                 start = State(c.state.t, q0[k], v_reset[k], c.state.previous)
                 problems[k] = integ.problem(systems[k], start, dt, cons)
-            self._solve_components(problems, links, mu, h_c, steps, joint, warm)
+            self._solve_components(problems, links, mu, h_c, steps, joint, warm, fixed)
             # obstacles: join / leave / friction loads, per card
             changed: set[int] = set()
             for k in dirty:
@@ -740,19 +759,20 @@ class CardSpring:
                     changed.add(k)
             # cards: the multipliers' signs and Coulomb's cone, then new penetrations
             if len(links):
-                _, slip = coupling.relative_velocity(links, v_eval)
+                _, slip = coupling.relative_velocity(links, {**still_v, **v_eval})
                 before = links
                 links, moved = coupling.apply_rules(links, mu, slip)
                 changed.update(before.a[moved].tolist() + before.b[moved].tolist())
-            q1 = {k: s.state.positions for k, s in steps.items()}
-            for a, b in self._pairs(moving, q1):
+            q1 = {**fixed, **{k: s.state.positions for k, s in steps.items()}}
+            for a, b in self._pairs(moving, q1, fixed):
                 if a not in dirty and b not in dirty:
                     continue   # neither moved since the last pass: nothing new between them
                 new = coupling.detect(a, b, q0, q1, h_c, links)
                 if len(new):
                     links = links.join(new)
                     changed.update((a, b))
-                    self._lift_off_ground(sets[a], new)
+                    if a in sets:
+                        self._lift_off_ground(sets[a], new)
             if not changed:
                 resolved = True
                 break
@@ -772,7 +792,30 @@ class CardSpring:
                                extra, resolved, impulse, midpoint, next_contacts=sets[k])
             trials[k].card_reset = 0.5 * float(np.einsum("n,na,na->", masses, v_reset[k], v_reset[k])
                                                - np.einsum("n,na,na->", masses, starts[k], starts[k]))
-        return trials, systems, links
+        return trials, systems, links, impact
+
+    @staticmethod
+    def _touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:
+        """Contacts with a card of ``group`` on either side."""
+        g = np.asarray(sorted(group))
+        return np.isin(links.a, g) | np.isin(links.b, g)
+
+    @staticmethod
+    def _impact_on_fixed(links: coupling.CardContacts, kicks: Array, fixed: dict[int, Array],
+                         dirty, dt: float, impact: dict[tuple[int, int], Array]) -> None:
+        """Record the force (N, 2) that the impact impulses ``kicks`` of a pass (N s, one
+        per contact of ``links``, along its normal) put on each fixed card, over dt, by
+        (fixed card, moving card): the moving cards of ``dirty`` have new ones."""
+        for key in [key for key in impact if key[1] in dirty]:
+            del impact[key]
+        for k in fixed:
+            for side, other in ((links.a, links.b), (links.b, links.a)):
+                mine = side == k
+                sign = 1.0 if side is links.a else -1.0
+                for m in set(other[mine].tolist()):
+                    sel = mine & (other == m)
+                    f = sign * (kicks[sel][:, None] * links.normal[sel]).sum(axis=0) / dt
+                    impact[(k, m)] = impact.get((k, m), np.zeros(2)) + f
 
     def _lift_off_ground(self, contacts: ContactSet, new: coupling.CardContacts) -> None:
         """A node that lands on another card is held by that card, not by the ground under
@@ -784,16 +827,19 @@ class CardSpring:
         g.mode[new.node[up]] = 0
 
     def _solve_components(self, problems: dict, links: coupling.CardContacts, mu: float,
-                          thickness: float, steps: dict, joint: dict, warm: dict) -> None:
+                          thickness: float, steps: dict, joint: dict, warm: dict,
+                          fixed: dict[int, Array]) -> None:
         """Solve the cards of ``problems`` (by deck index; whole components of ``links``),
-        every set joined by contacts together, lone cards alone, each from its ``warm``
+        every set joined by contacts together (with the ``fixed`` cards at rest they
+        touch), lone cards alone, each from its ``warm``
         start where there is one; write the steps into ``steps``, the contact forces on
         each card into ``joint`` and the multipliers onto ``links``; the solutions become
         the next warm starts. Raise ConvergenceError (the world step is halved) when a
         solve fails."""
         options = self.integrator.newton_options
         for group in _components(sorted(problems), links):
-            if len(group) == 1:
+            mask = self._touching(links, group) if len(links) else np.zeros(0, bool)
+            if len(group) == 1 and not mask.any():
                 k = group[0]
                 p = problems[k]
                 p.extra = None
@@ -806,11 +852,11 @@ class CardSpring:
                 joint["normal"].pop(k, None)
                 joint["tangential"].pop(k, None)
                 continue
-            mask = links.involving(group)
             sub = links.take(mask)
             sol = coupling.joint_solve({k: problems[k] for k in group}, sub, mu, thickness,
                                        compliance=CONTACT_COMPLIANCE,
-                                       start={k: warm[k] for k in group if k in warm})
+                                       start={k: warm[k] for k in group if k in warm},
+                                       fixed=fixed)
             if sol is None:
                 p = problems[group[0]]
                 raise ConvergenceError(f"the joint step of cards {group} did not converge",
@@ -824,13 +870,16 @@ class CardSpring:
             links.force_n[mask] = sub.force_n
             links.force_t[mask] = sub.force_t
 
-    def _pairs(self, moving: list[_Card], positions: dict[int, Array]) -> list[tuple[int, int]]:
-        """Ordered pairs (a, b) of moving cards whose boxes overlap within two contact
-        thicknesses: the nodes of a are checked against the face of b, and the other way."""
+    def _pairs(self, moving: list[_Card], positions: dict[int, Array],
+               fixed=()) -> list[tuple[int, int]]:
+        """Ordered pairs (a, b) of moving cards, and of a moving card with a ``fixed`` card
+        at rest, whose boxes overlap within two contact thicknesses: the nodes of a are
+        checked against the face of b, and the other way."""
         out = []
         idx = [c.index for c in moving]
+        others = idx + [k for k in fixed if k not in idx]
         for x, a in enumerate(idx):
-            for b in idx[x + 1:]:
+            for b in others[x + 1:]:
                 if _boxes_meet(positions[a], positions[b], 2.0 * self.contact_thickness):
                     out += [(a, b), (b, a)]
         return out
@@ -991,23 +1040,47 @@ class CardSpring:
                     c.state = State(c.state.t, c.state.positions, c.state.velocities)
 
     def _can_wake(self, c: _Card, o: _Card) -> bool:
-        """Whether moving card ``o`` may wake the still card ``c``: a held card is pushed
-        by the released card in front of it only (behind a held card it is that card's
-        obstacle); a card at rest by a card faster than the rest speed (a slower one
-        leans on it as on an obstacle, see _obstacles)."""
-        if c.phase == HELD:
-            return o.index == c.index - 1 and o.phase in (RELEASE, FLIGHT)
-        if c.phase == REST:
-            return float(np.max(np.linalg.norm(o.state.velocities, axis=1))) > self.scene.flight.rest_speed
-        return False
+        """Whether moving card ``o`` may wake the still card ``c`` by coming near it: a
+        held card is pushed by the released card in front of it only (behind a held card
+        it is that card's obstacle). A card at rest is woken by the load on it instead
+        (:meth:`_wake_loaded`)."""
+        return c.phase == HELD and o.index == c.index - 1 and o.phase in (RELEASE, FLIGHT)
 
     def _wake(self, cards: list[_Card], dt: float) -> None:
-        """Wake a card held still in the hand or lying at rest when a moving card comes
-        within reach of it in this step (it is then simulated and pushed back)."""
+        """Wake a card held still in the hand when the released card comes within reach
+        of it in this step (it is then simulated and pushed back)."""
         moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
         self._wake_near(cards, {o.index: (o.state.positions, self.contact_thickness + 2.0 * dt *
                                           float(np.max(np.linalg.norm(o.state.velocities, axis=1))))
                                 for o in moving})
+
+    def _wake_loaded(self, cards: list[_Card], links: coupling.CardContacts,
+                     impact: dict[tuple[int, int], Array]) -> bool:
+        """Wake each card at rest whose load from the moving cards in a trial step its
+        support may not hold.
+
+        A card at rest lies on the floor or on other resting cards. The moving cards
+        press on it with F (N: the contact multipliers of the step, ``links``, and the
+        impact impulses over dt, ``impact``). Coulomb's law at its support holds it while
+        F does not lift it, F_y < W, and |F_x| <= mu (W - F_y), with W its weight and mu
+        the smaller of the floor's and the cards' friction coefficients (the weakest
+        contact under it; the cards further down carry more weight with the same load,
+        so they hold if this one does). A card sliding on top of it presses with at most
+        mu_card times its normal force, so it never moves a resting card under it
+        (mu_card <= mu): a push on its edge, a lift or a slope can."""
+        weight = self.card.mass * self.scene.flight.gravity
+        mu = min(self.scene.flight.ground_friction, self.scene.deck.card_friction)
+        n = self.beam.n_nodes
+        woke = False
+        for c in cards:
+            if c.phase != REST or not len(links) or not self._touching(links, [c.index]).any():
+                continue
+            f = coupling.card_forces(links, self.scene.deck.card_friction, c.index, n).sum(axis=0)
+            f = f + sum((v for (k, _), v in impact.items() if k == c.index), np.zeros(2))
+            if f[1] >= weight or abs(f[0]) > mu * (weight - f[1]):
+                c.phase, c.quiet_since, c.awake = FLIGHT, None, True
+                woke = True
+        return woke
 
     def _wake_touched(self, cards: list[_Card], trials: dict[int, _Trial]) -> bool:
         """Wake the still cards that a trial step's end positions penetrate."""
@@ -1029,9 +1102,6 @@ class CardSpring:
                 if not self._can_wake(c, self._cards[k]) or not _boxes_meet(p, q, reach):
                     continue
                 if min(self._gap(p, q, h), self._gap(q, p, h)) < reach - h:
-                    if c.phase == REST:
-                        c.phase = FLIGHT
-                        c.quiet_since = None
                     c.awake = True
                     woke = True
                     break
@@ -1042,17 +1112,22 @@ class CardSpring:
         self._wake(cards, dt)
         for _ in range(len(cards)):
             moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
+            fixed = self._resting_near(moving, cards, dt)
             idx = {c.index for c in moving}
-            q0 = {c.index: c.state.positions for c in moving}
-            links = self.links.take(self.links.involving(idx)) if len(self.links) else self.links
+            q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
+            links = self.links
+            if len(links):
+                links = links.take(links.involving(idx | set(fixed)) & self._touching(links, idx))
             links = coupling.refresh(links, q0)
-            trials, systems, links = self._step_group(moving, frozen, dt, links)
-            # a still card the step ran into joins it, and the step is taken again
-            if not self._wake_touched(cards, trials):
+            trials, systems, links, impact = self._step_group(moving, frozen, dt, links, fixed)
+            # a still card the step ran into, or a card at rest the step's load would move,
+            # joins it, and the step is taken again
+            touched = self._wake_touched(cards, trials)
+            if not (self._wake_loaded(cards, links, impact) or touched):
                 break
         # the rows hold the gap to first order in the step; a deeper end (cards turning
         # fast at an impact) halves the step
-        depth = coupling.depth(links, {k: tr.state.positions for k, tr in trials.items()},
+        depth = coupling.depth(links, {**fixed, **{k: tr.state.positions for k, tr in trials.items()}},
                                self.contact_thickness)
         if depth > CONTACT_TOLERANCE:
             if self._depth < MAX_HALVINGS:
@@ -1157,7 +1232,7 @@ class CardSpring:
                     if c.quiet_since is None:
                         c.quiet_since = t
                     elif t - c.quiet_since >= sc.flight.rest_time - 1e-12:
-                        self._rest_pile(c, cards, t)
+                        self._rest(c, t)
                 else:
                     c.quiet_since = None
             elif c.phase == HELD and c.awake:
@@ -1201,19 +1276,6 @@ class CardSpring:
                 c.summary.first_ground_time, c.summary.landed_on = t, f"card {o.index}"
                 c.summary.first_ground_x = float(np.mean(c.state.positions[nodes, 0]))
                 return
-
-    def _rest_pile(self, c: _Card, cards: list[_Card], t: float) -> None:
-        """Put card ``c`` to rest with every card it lies in contact with, once all of them
-        are slow: a pile rests as one. (Resting one card of a pile turns its contact into
-        a fixed obstacle under the others; the jolt of that change wakes it again.)"""
-        moving = [o.index for o in cards if o.phase == FLIGHT]
-        pile = next(g for g in _components(moving, self.links) if c.index in g)
-        rest_speed = self.scene.flight.rest_speed
-        members = [cards[k] for k in pile]
-        if any(float(np.max(np.linalg.norm(o.state.velocities, axis=1))) >= rest_speed for o in members):
-            return
-        for o in members:
-            self._rest(o, t)
 
     def _touches(self, i: int, j: int | None = None) -> bool:
         """Whether card i is in contact with card j (None: with any card)."""

@@ -7,7 +7,8 @@ import pytest
 from debspring import Card
 from debspring.beam import DiscreteBeam
 from debspring.constraints import Constraints
-from debspring.coupling import CardContacts, depth, detect, joint_solve, plastic_reset
+from debspring.coupling import (CardContacts, card_forces, depth, detect, joint_solve, plastic_reset,
+                                store_forces)
 from debspring.integrators import make_integrator
 from debspring.system import State, System
 
@@ -94,3 +95,50 @@ def test_flat_faces_in_contact_get_one_pass_only():
     assert sorted(links.node.tolist()) == list(range(1, 11))
     back = detect(1, 0, q, q, THICK, links)
     assert back.node.tolist() == [0]
+
+
+@pytest.fixture(scope="module", params=["energy-midpoint", "implicit-euler"])
+def landing_on_rest(request):
+    """Card 0 falls flat onto card 1 at rest (a still partner of infinite mass, as the
+    scene treats a card lying on the floor)."""
+    card = Card.poker()
+    beam = DiscreteBeam.uniform(card, 11)
+    x = beam.arclength - 0.5 * card.length
+    q = {0: np.stack([x, np.full_like(x, THICK + GAP)], axis=1),
+         1: np.stack([x + 0.3 * (x[1] - x[0]), np.zeros_like(x)], axis=1)}
+    v0 = np.tile([0.0, -SPEED], (len(x), 1))
+    integ = make_integrator(request.param)
+    system = System(beam)
+    free = Constraints(beam.n_nodes)
+    q1 = {0: integ.advance(system, State(0.0, q[0], v0), DT).state.positions, 1: q[1]}
+    links = detect(0, 1, q, q1, THICK, CardContacts.empty())
+    links = links.join(detect(1, 0, q, q1, THICK, links))
+    kicks = np.zeros(len(links))
+    v = plastic_reset({0: v0}, {0: free.weights(beam.masses)}, links, q, THICK, DT,
+                      fixed=(1,), impulse=kicks)
+    problem = integ.problem(system, State(0.0, q[0], v[0]), DT, free)
+    sol = joint_solve({0: problem}, links, 0.0, THICK, compliance=COMPLIANCE, fixed={1: q[1]})
+    assert sol is not None
+    end = problem.finish(sol.x[0], sol.iterations).state
+    store_forces(links, 0.0, sol.force)
+    return beam, q, v0, v[0], kicks, links, sol, end
+
+
+def test_a_card_lands_on_a_card_at_rest_plastically(landing_on_rest):
+    """The reset takes all of the card's momentum m v (the partner does not move): the
+    impulses on the rows sum to m v, and the card closes the remaining gap in the step."""
+    beam, q, v0, v, kicks, links, sol, end = landing_on_rest
+    m = beam.masses
+    assert kicks.sum() == pytest.approx(m.sum() * (SPEED - GAP / DT), rel=1e-6)
+    vy = float(m @ end.velocities[:, 1]) / m.sum()
+    assert vy == pytest.approx(-GAP / DT, rel=3e-2)
+    assert depth(links, {0: end.positions, 1: q[1]}, THICK) <= \
+        COMPLIANCE * float(sol.force.max()) + 2e-8
+
+
+def test_forces_on_the_card_at_rest_are_equal_and_opposite(landing_on_rest):
+    beam, q, v0, v, kicks, links, sol, end = landing_on_rest
+    on_rest = card_forces(links, 0.0, 1, beam.n_nodes).sum(axis=0)
+    on_mover = (sol.normal[0] + sol.tangential[0]).sum(axis=0)
+    assert np.allclose(on_rest, -on_mover, rtol=0, atol=1e-12 * np.abs(on_mover).max())
+    assert on_rest[1] < 0.0     # pressed down onto its support

@@ -97,11 +97,11 @@ def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     from debspring import spring as S
     orig = S.CardSpring._step_group
 
-    def failing(self, moving, frozen, dt, links):
+    def failing(self, moving, frozen, dt, links, fixed):
         c = moving[0]
         if c.state.t > c.summary.release_time + 0.05:
             raise ConvergenceError("forced failure", time=c.state.t, dt=dt, residual=1.0)
-        return orig(self, moving, frozen, dt, links)
+        return orig(self, moving, frozen, dt, links, fixed)
 
     monkeypatch.setattr(S.CardSpring, "_step_group", failing)
     with pytest.raises(SpringError) as e:
@@ -110,3 +110,35 @@ def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "failed" and "forced failure" in summary["message"]
     assert (tmp_path / "cards.pvd").exists() and any((tmp_path / "frames").iterdir())
+
+
+@pytest.mark.parametrize("normal, factor, wakes", [
+    ((0.0, 1.0), 100.0, False),    # a card on top pressing down, however hard: held
+    ((-1.0, 0.0), 0.99, False),    # a push on its edge below mu W: static friction holds
+    ((-1.0, 0.0), 1.01, True),     # just above mu W: it slides
+    ((0.0, -1.0), 0.99, False),    # a lift from below lighter than its weight
+    ((0.0, -1.0), 1.01, True),     # heavier: it is lifted
+])
+def test_a_card_at_rest_wakes_only_when_its_support_cannot_hold(normal, factor, wakes):
+    """Coulomb's law at the support of a resting card (CardSpring._wake_loaded): held
+    while the load F of the moving cards keeps F_y < W and |F_x| <= mu (W - F_y), mu
+    the smaller of the floor's and the cards' coefficients (0.3 here), W its weight."""
+    from types import SimpleNamespace
+
+    from debspring.coupling import CardContacts
+    from debspring.spring import REST
+    sim = CardSpring(Scene().replace(**SMALL))
+    weight = sim.card.mass * sim.scene.flight.gravity
+    mu = min(sim.scene.flight.ground_friction, sim.scene.deck.card_friction)
+    horizontal = normal[0] != 0.0
+    lam = factor * (mu * weight if horizontal else weight)
+    # one contact: node 5 of moving card 0 on the face of card 1 (at rest), slipping
+    # without friction along the face, so its multiplier acts along the normal alone
+    i = np.array([0])
+    links = CardContacts(i, i + 5, i + 1, i + 5, np.array([0.5]), np.array([normal]), np.ones(1),
+                         np.zeros(1, bool), np.zeros(1), np.array([lam]), np.zeros(1),
+                         np.zeros(1, bool), np.zeros(1, np.int64))
+    cards = [SimpleNamespace(index=0, phase="flight", quiet_since=None, awake=True),
+             SimpleNamespace(index=1, phase=REST, quiet_since=0.0, awake=False)]
+    assert sim._wake_loaded(cards, links, {}) is wakes
+    assert (cards[1].phase != REST) is wakes
