@@ -607,6 +607,7 @@ class ContactSet:
         """Start a step's active-set iterations: within one step a node that joined may not
         leave again, so the iterations end in at most a few passes."""
         self._joined = {k: np.zeros(self.n_nodes, bool) for k in self.states}
+        self._let_go = {k: np.zeros(self.n_nodes, bool) for k in self.states}
         self._switches = {k: np.zeros(self.n_nodes, np.int64) for k in self.states}
 
     def update(self, obstacles: dict[str, Obstacle], q0: Array, v0: Array, q1: Array,
@@ -628,7 +629,11 @@ class ContactSet:
             rn = parts.get(key, (np.zeros(self.n_nodes), None))[0]
             act = st.active
             # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
-            leave = act & (rn < 0.0) & ~was_joined
+            # a node that joined in this step and is pulled (its neighbours stopped it short
+            # of the surface) leaves once; if it penetrates again it stays for the step
+            let_go = self._let_go.setdefault(key, np.zeros(self.n_nodes, bool))
+            leave = act & (rn < 0.0) & (~was_joined | ~let_go)
+            let_go |= leave & was_joined
             keep = act & ~leave
             if obs.stick_slip and obs.friction > 0.0:
                 rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]

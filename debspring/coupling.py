@@ -74,6 +74,9 @@ _GBSV = scipy.linalg.get_lapack_funcs("gbsv", dtype=np.float64)
 #: Depth (m) a covered node (see _covered) may reach before it gets a row of its own:
 #: where its card bends toward the other between the covering nodes.
 COVERED_DEPTH = 2e-6
+#: How close (fraction of a segment) a closest point must be to a node for a contact to
+#: count as a node-to-node touch (see _mirrored).
+NODE_TOUCH = 0.1
 #: Relative regularisation of the Schur diagonal for rows without compliance.
 COMPLIANCE = 1e-9
 #: Joint Newton iteration cap; past it the step fails and the scene halves it.
@@ -197,6 +200,26 @@ def _covered(a: int, b: int, segment: Index, n_nodes: int, existing: CardContact
     return out
 
 
+def _mirrored(a: int, b: int, nodes: Index, segment: Index, weight: Array,
+              existing: CardContacts) -> NDArray[np.bool_]:
+    """Candidates (node i of a, closest point at t on b's segment j) that meet b next to
+    its node m = j + round(t), where b's node m is already in contact with a next to i:
+    one node-to-node touch (two corners, or a corner on a node) that the other pass holds.
+    Two rows for it, each along the other card's segment normal, disagree in direction,
+    and their multipliers grow large and opposite (energy out of nothing) instead of
+    sharing the load."""
+    back = (existing.a == b) & (existing.b == a)
+    if not back.any():
+        return np.zeros(len(nodes), bool)
+    w_back = existing.weight[back]
+    at_node = np.abs(w_back - np.rint(w_back)) <= NODE_TOUCH
+    theirs = set(zip(existing.node[back][at_node].tolist(),
+                     (existing.segment[back] + np.rint(w_back).astype(np.int64))[at_node].tolist()))
+    near = segment + np.rint(weight).astype(np.int64)
+    close = np.abs(weight - np.rint(weight)) <= NODE_TOUCH
+    return close & np.array([(m, i) in theirs for i, m in zip(nodes.tolist(), near.tolist())], bool)
+
+
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
            existing: CardContacts, tolerance: float = 1e-12) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
@@ -226,6 +249,7 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     gap = np.einsum("ma,ma->m", pts1[idx] - p1, normal) - thickness
     # a covered node joins only where it pokes through between the covering nodes
     hit = gap < np.where(covered[idx], -COVERED_DEPTH, -tolerance)
+    hit &= ~_mirrored(a, b, idx, j, t, existing)
     m = int(hit.sum())
     if not m:
         return CardContacts.empty()
@@ -490,15 +514,24 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
     return out
 
 
-def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array
-                ) -> tuple[CardContacts, NDArray[np.bool_]]:
+def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array,
+                let_go: set | None = None) -> tuple[CardContacts, NDArray[np.bool_]]:
     """The active-set rules after a solve: contacts whose normal force turned tensile leave
     (unless they joined in this step), sticks that need more than mu lambda_n slip, slips
     whose friction would drive the slip stick (at most two switches a step). ``rel_slip`` (m,) is the
     relative tangential velocity tau . (v_a - v_b) of each contact over the step, m/s.
     Returns the new contacts and which of the given ones changed (left or switched)."""
-    # a contact that joined in this step stays for the step, so the passes end
-    leave = (contacts.force_n < 0.0) & ~contacts.fresh
+    # a contact that joined in this step and is pulled leaves once (its card was stopped
+    # short of the other by its own neighbours); joined again, it stays for the step, so
+    # the passes end. ``let_go`` keeps (a, node, b) of those that left over the step.
+    tensile = contacts.force_n < 0.0
+    leave = tensile & ~contacts.fresh
+    if let_go is not None:
+        keys = list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
+        once = np.array([f and t and key not in let_go
+                         for f, t, key in zip(contacts.fresh.tolist(), tensile.tolist(), keys)], bool)
+        let_go.update(key for key, o in zip(keys, once.tolist()) if o)
+        leave |= once
     changed = leave.copy()
     if friction > 0.0:
         may = contacts.switches < 2

@@ -417,7 +417,6 @@ class CardSpring:
             elastica_load(self.card.EI, self.card.length, self.target) + 0.5 * weight)
         self.feed_forward = ff
         self.stats = {"steps": 0, "unresolved": 0, "deep": 0, "pen_ground": 0.0, "pen_card": 0.0}
-        self._depth = 0
 
     # -- set-up checks ------------------------------------------------------------------
     def shift(self, k: int) -> Array:
@@ -708,6 +707,7 @@ class CardSpring:
         used, v_eval = {}, {}
         joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         warm: dict[int, Array] = {}
+        let_go: set = set()
         dirty = set(cards)
         resolved = False
         for _ in range(ACTIVE_SET_ITERATIONS):
@@ -761,7 +761,7 @@ class CardSpring:
             if len(links):
                 _, slip = coupling.relative_velocity(links, {**still_v, **v_eval})
                 before = links
-                links, moved = coupling.apply_rules(links, mu, slip)
+                links, moved = coupling.apply_rules(links, mu, slip, let_go)
                 changed.update(before.a[moved].tolist() + before.b[moved].tolist())
             q1 = {**fixed, **{k: s.state.positions for k, s in steps.items()}}
             for a, b in self._pairs(moving, q1, fixed):
@@ -1026,18 +1026,58 @@ class CardSpring:
             dt = min(dt, sc.hand.dt)
         return dt
 
-    def _advance_world(self, cards: list[_Card], frozen, dt: float, depth: int = 0) -> None:
-        """A world step of ``dt`` (s), split in halves while Newton fails."""
+    def _advance_world(self, cards: list[_Card], frozen, dt: float) -> None:
+        """A world step of ``dt`` (s): every cluster of moving cards that may touch in it
+        (:meth:`_clusters`) is stepped on its own, and split in halves on its own while
+        its Newton fails or its contact ends too deep, so one hard impact does not make
+        every card of the deck take tiny steps."""
+        self._wake(cards, dt)
+        moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
+        for cluster in self._clusters(moving, dt):
+            self._advance_cluster(set(cluster), cards, frozen, dt, 0)
+        self.stats["steps"] += 1
+
+    def _advance_cluster(self, members: set[int], cards: list[_Card], frozen, dt: float,
+                         depth: int) -> None:
         try:
-            self._depth = depth
-            self._world_step(cards, frozen, dt)
+            self._cluster_step(members, cards, frozen, dt, depth)
         except ConvergenceError:
             if depth >= MAX_HALVINGS:
                 raise
             for _ in range(2):
-                self._advance_world(cards, frozen, 0.5 * dt, depth + 1)
-                for c in cards:
+                self._advance_cluster(members, cards, frozen, 0.5 * dt, depth + 1)
+                for k in members:
+                    c = cards[k]
                     c.state = State(c.state.t, c.state.positions, c.state.velocities)
+
+    def _clusters(self, moving: list[_Card], dt: float) -> list[list[int]]:
+        """The moving cards (deck indices) in sets that may touch within a step of ``dt``
+        (s): joined by a contact, or with boxes closer than the distance both may cover
+        (their contact thickness plus twice their top speed times dt)."""
+        parent = {c.index: c.index for c in moving}
+
+        def root(k: int) -> int:
+            while parent[k] != k:
+                k = parent[k]
+            return k
+
+        def join(a: int, b: int) -> None:
+            parent[root(a)] = root(b)
+
+        for a, b in zip(self.links.a.tolist(), self.links.b.tolist()):
+            if a in parent and b in parent:
+                join(a, b)
+        reach = {c.index: 2.0 * dt * float(np.max(np.linalg.norm(c.state.velocities, axis=1)))
+                 for c in moving}
+        for x, c in enumerate(moving):
+            for o in moving[x + 1:]:
+                if _boxes_meet(c.state.positions, o.state.positions,
+                               2.0 * self.contact_thickness + reach[c.index] + reach[o.index]):
+                    join(c.index, o.index)
+        groups: dict[int, list[int]] = {}
+        for c in moving:
+            groups.setdefault(root(c.index), []).append(c.index)
+        return list(groups.values())
 
     def _can_wake(self, c: _Card, o: _Card) -> bool:
         """Whether moving card ``o`` may wake the still card ``c`` by coming near it: a
@@ -1055,7 +1095,7 @@ class CardSpring:
                                 for o in moving})
 
     def _wake_loaded(self, cards: list[_Card], links: coupling.CardContacts,
-                     impact: dict[tuple[int, int], Array]) -> bool:
+                     impact: dict[tuple[int, int], Array]) -> set[int]:
         """Wake each card at rest whose load from the moving cards in a trial step its
         support may not hold.
 
@@ -1071,7 +1111,7 @@ class CardSpring:
         weight = self.card.mass * self.scene.flight.gravity
         mu = min(self.scene.flight.ground_friction, self.scene.deck.card_friction)
         n = self.beam.n_nodes
-        woke = False
+        woke: set[int] = set()
         for c in cards:
             if c.phase != REST or not len(links) or not self._touching(links, [c.index]).any():
                 continue
@@ -1079,20 +1119,20 @@ class CardSpring:
             f = f + sum((v for (k, _), v in impact.items() if k == c.index), np.zeros(2))
             if f[1] >= weight or abs(f[0]) > mu * (weight - f[1]):
                 c.phase, c.quiet_since, c.awake = FLIGHT, None, True
-                woke = True
+                woke.add(c.index)
         return woke
 
-    def _wake_touched(self, cards: list[_Card], trials: dict[int, _Trial]) -> bool:
+    def _wake_touched(self, cards: list[_Card], trials: dict[int, _Trial]) -> set[int]:
         """Wake the still cards that a trial step's end positions penetrate."""
         return self._wake_near(cards, {k: (tr.state.positions, self.contact_thickness)
                                        for k, tr in trials.items()})
 
-    def _wake_near(self, cards: list[_Card], movers: dict[int, tuple[Array, float]]) -> bool:
+    def _wake_near(self, cards: list[_Card], movers: dict[int, tuple[Array, float]]) -> set[int]:
         """Wake each still card (not in ``movers``) that a mover may wake (_can_wake) and
         comes closer to than its reach: ``movers`` maps a deck index to (positions (N, 2)
         in m, reach in m); the reach counts from the card's mid-line, so a reach of one
-        contact thickness means touching. Returns whether any card woke."""
-        woke = False
+        contact thickness means touching. Returns the cards that woke."""
+        woke: set[int] = set()
         h = self.contact_thickness
         for c in cards:
             if c.index in movers:
@@ -1103,36 +1143,37 @@ class CardSpring:
                     continue
                 if min(self._gap(p, q, h), self._gap(q, p, h)) < reach - h:
                     c.awake = True
-                    woke = True
+                    woke.add(c.index)
                     break
         return woke
 
-    def _world_step(self, cards: list[_Card], frozen, dt: float) -> None:
-        """Step every moving card once, the cards that touch each other jointly."""
-        self._wake(cards, dt)
+    def _cluster_step(self, members: set[int], cards: list[_Card], frozen, dt: float,
+                      depth: int) -> None:
+        """Step the moving cards ``members`` (deck indices) once, the cards that touch each
+        other jointly; the still cards the step runs into, or loads more than their
+        support holds, join them and the step is taken again."""
         for _ in range(len(cards)):
-            moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
+            moving = [cards[k] for k in sorted(members)]
             fixed = self._resting_near(moving, cards, dt)
-            idx = {c.index for c in moving}
+            idx = set(members)
             q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
             links = self.links
             if len(links):
                 links = links.take(links.involving(idx | set(fixed)) & self._touching(links, idx))
             links = coupling.refresh(links, q0)
             trials, systems, links, impact = self._step_group(moving, frozen, dt, links, fixed)
-            # a still card the step ran into, or a card at rest the step's load would move,
-            # joins it, and the step is taken again
-            touched = self._wake_touched(cards, trials)
-            if not (self._wake_loaded(cards, links, impact) or touched):
+            woke = self._wake_touched(cards, trials) | self._wake_loaded(cards, links, impact)
+            if not woke:
                 break
+            members |= woke
         # the rows hold the gap to first order in the step; a deeper end (cards turning
         # fast at an impact) halves the step
-        depth = coupling.depth(links, {**fixed, **{k: tr.state.positions for k, tr in trials.items()}},
-                               self.contact_thickness)
-        if depth > CONTACT_TOLERANCE:
-            if self._depth < MAX_HALVINGS:
-                raise ConvergenceError(f"card contact {depth:.3g} m deep at the end of the step",
-                                       time=moving[0].state.t, dt=dt, residual=depth)
+        deepest = coupling.depth(links, {**fixed, **{k: tr.state.positions for k, tr in trials.items()}},
+                                 self.contact_thickness)
+        if deepest > CONTACT_TOLERANCE:
+            if depth < MAX_HALVINGS:
+                raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
+                                       time=moving[0].state.t, dt=dt, residual=deepest)
             # at the smallest step the run goes on: the depth is in the saved penetration
             # (max_card_penetration) and the step is counted (deep_contact_steps)
             self.stats["deep"] += 1
@@ -1151,8 +1192,9 @@ class CardSpring:
             c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
             if not trial.resolved:
                 self.stats["unresolved"] += 1
-        self.links = links
-        self.stats["steps"] += 1
+        # this cluster's contacts replace its old ones; the other clusters' stay
+        kept = self.links.take(~self._touching(self.links, members)) if len(self.links) else self.links
+        self.links = kept.join(links)
 
     def _exchange(self, moving: list[_Card], trials: dict[int, _Trial],
                   links: coupling.CardContacts, dt: float) -> None:

@@ -142,3 +142,21 @@ def test_forces_on_the_card_at_rest_are_equal_and_opposite(landing_on_rest):
     on_mover = (sol.normal[0] + sol.tangential[0]).sum(axis=0)
     assert np.allclose(on_rest, -on_mover, rtol=0, atol=1e-12 * np.abs(on_mover).max())
     assert on_rest[1] < 0.0     # pressed down onto its support
+
+
+def test_a_node_to_node_touch_takes_one_row():
+    """Two cards meeting end to end, corner on corner: the first pass holds card 0's end
+    node on card 1's end, and the second pass adds no mirror row for card 1's end node
+    on card 0's (two rows of one touch, along two different segment normals, fight)."""
+    n = 6
+    x = np.linspace(0.0, 0.05, n)
+    a = np.stack([x, np.zeros(n)], axis=1)
+    b = np.stack([x + 0.05 + 1e-4, np.full(n, 2e-4)], axis=1)   # its node 0 at a's end
+    b[:, 1] += 0.02 * (b[:, 0] - b[0, 0])                        # tilted away: one touch
+    q = {0: a, 1: b}
+    first = detect(0, 1, q, q, THICK, CardContacts.empty())
+    assert first.node.tolist() == [n - 1]
+    second = detect(1, 0, q, q, THICK, first)
+    assert len(second) == 0
+    # without the first pass's row the second pass does find the touch
+    assert detect(1, 0, q, q, THICK, CardContacts.empty()).node.tolist() == [0]

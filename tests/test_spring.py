@@ -140,5 +140,5 @@ def test_a_card_at_rest_wakes_only_when_its_support_cannot_hold(normal, factor, 
                          np.zeros(1, bool), np.zeros(1, np.int64))
     cards = [SimpleNamespace(index=0, phase="flight", quiet_since=None, awake=True),
              SimpleNamespace(index=1, phase=REST, quiet_since=0.0, awake=False)]
-    assert sim._wake_loaded(cards, links, {}) is wakes
+    assert (sim._wake_loaded(cards, links, {}) == {1}) is wakes
     assert (cards[1].phase != REST) is wakes
