@@ -207,7 +207,8 @@ def _mirrored(a: int, b: int, nodes: Index, segment: Index, weight: Array,
     one node-to-node touch (two corners, or a corner on a node) that the other pass holds.
     Two rows for it, each along the other card's segment normal, disagree in direction,
     and their multipliers grow large and opposite (energy out of nothing) instead of
-    sharing the load."""
+    sharing the load; such a node gets its own row only once it pokes through by more
+    than COVERED_DEPTH, where the other row does not hold it (cards meeting at an angle)."""
     back = (existing.a == b) & (existing.b == a)
     if not back.any():
         return np.zeros(len(nodes), bool)
@@ -247,9 +248,10 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     p1 = (1.0 - t)[:, None] * chain1[j] + t[:, None] * chain1[j + 1]
     normal = _normals(chain1, pts1[idx], p1, j, side)
     gap = np.einsum("ma,ma->m", pts1[idx] - p1, normal) - thickness
-    # a covered node joins only where it pokes through between the covering nodes
-    hit = gap < np.where(covered[idx], -COVERED_DEPTH, -tolerance)
-    hit &= ~_mirrored(a, b, idx, j, t, existing)
+    # a covered node joins only where it pokes through between the covering nodes, a
+    # mirrored one only where the other pass's row does not hold it
+    held = covered[idx] | _mirrored(a, b, idx, j, t, existing)
+    hit = gap < np.where(held, -COVERED_DEPTH, -tolerance)
     m = int(hit.sum())
     if not m:
         return CardContacts.empty()

@@ -144,19 +144,28 @@ def test_forces_on_the_card_at_rest_are_equal_and_opposite(landing_on_rest):
     assert on_rest[1] < 0.0     # pressed down onto its support
 
 
-def test_a_node_to_node_touch_takes_one_row():
-    """Two cards meeting end to end, corner on corner: the first pass holds card 0's end
-    node on card 1's end, and the second pass adds no mirror row for card 1's end node
-    on card 0's (two rows of one touch, along two different segment normals, fight)."""
+def _corner_to_corner(depth):
+    """Two cards meeting end to end, card 1's end node ``depth`` (m) into card 0's end
+    node's capsule, card 1 tilted away so they touch there only."""
     n = 6
     x = np.linspace(0.0, 0.05, n)
     a = np.stack([x, np.zeros(n)], axis=1)
-    b = np.stack([x + 0.05 + 1e-4, np.full(n, 2e-4)], axis=1)   # its node 0 at a's end
-    b[:, 1] += 0.02 * (b[:, 0] - b[0, 0])                        # tilted away: one touch
-    q = {0: a, 1: b}
+    b = np.stack([x + 0.05, np.full(n, THICK - depth)], axis=1)
+    b[:, 1] += 0.02 * (b[:, 0] - b[0, 0])
+    return {0: a, 1: b}, n
+
+
+@pytest.mark.parametrize("deep", [False, True])
+def test_a_node_to_node_touch_takes_one_row(deep):
+    """Corner on corner: the first pass holds card 0's end node on card 1's end; the
+    second pass adds no mirror row for card 1's end node on card 0's (two rows of one
+    touch, along two different segment normals, fight), unless that node pokes deeper
+    than COVERED_DEPTH, where the first row does not hold it."""
+    from debspring.coupling import COVERED_DEPTH
+    q, n = _corner_to_corner(5.0 * COVERED_DEPTH if deep else 0.5 * COVERED_DEPTH)
     first = detect(0, 1, q, q, THICK, CardContacts.empty())
     assert first.node.tolist() == [n - 1]
     second = detect(1, 0, q, q, THICK, first)
-    assert len(second) == 0
-    # without the first pass's row the second pass does find the touch
+    assert second.node.tolist() == ([0] if deep else [])
+    # without the first pass's row the second pass finds the touch at any depth
     assert detect(1, 0, q, q, THICK, CardContacts.empty()).node.tolist() == [0]
