@@ -84,6 +84,10 @@ THUMB_DEPTH = 5e-3
 CONTACT_COMPLIANCE = 1e-7
 #: Largest depth (m) a card-card contact may end a step with before it is halved.
 CONTACT_TOLERANCE = 5e-6
+#: Energy (J) an implicit Euler step may create through the curvature of the elastic
+#: energy along it (:meth:`CardSpring._curvature_term`) before it is halved: 1e-3 of a
+#: card's spring energy (~10 mJ).
+IE_ENERGY_SLACK = 1e-5
 #: Passes of the active sets (obstacles and cards) within one step.
 ACTIVE_SET_ITERATIONS = 16
 
@@ -586,12 +590,9 @@ class CardSpring:
         if not midpoint:
             # implicit Euler's own dissipation, from its discrete energy identity:
             # dKE + dU = h F(q1, v1) . v1 - 1/2 m |v1 - v0|^2 - (grad U(q1) . dq - dU)
-            dq = s1.positions - s0.positions
             dv = s1.velocities - v_start
-            grad = self.beam.evaluate(s1.positions, False).gradient
-            du = self.beam.energy(s1.positions) - self.beam.energy(s0.positions)
             budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + \
-                float(grad @ dq.ravel()) - du
+                self._curvature_term(s0.positions, s1.positions)
 
         def work(force: Array) -> float:
             return dt * float(np.einsum("na,na->", force, v))
@@ -609,6 +610,15 @@ class CardSpring:
         else:
             self._account_contacts(budget, trial, reaction, dt, v, work)
         self._energies(budget, s1)
+
+    def _curvature_term(self, q0: Array, q1: Array) -> float:
+        """grad U(q1) . (q1 - q0) - (U(q1) - U(q0)), J: the part of implicit Euler's energy
+        loss that the elastic energy's curvature along the step makes. Non-negative where U
+        is convex along the step; a card turning far in one step (a hard landing) makes
+        it negative, and the step is then too long (see IE_ENERGY_SLACK)."""
+        grad = self.beam.evaluate(q1, False).gradient
+        du = self.beam.energy(q1) - self.beam.energy(q0)
+        return float(grad @ (q1 - q0).ravel()) - du
 
     def _account_contacts(self, budget: Budget, trial: _Trial, reaction: Array, dt: float,
                           v: Array, work) -> None:
@@ -940,6 +950,7 @@ class CardSpring:
                             c.hand.kp, c.hand.kd, 0.0)
         self.links = coupling.CardContacts.empty()
         self._cards = cards
+        self._time = t0
         result = self._loop(cards, frozen, phase_one, t0)
         result.wall_time = time.perf_counter() - start_wall
         return result
@@ -997,9 +1008,10 @@ class CardSpring:
                     break
                 dt = self._dt(cards)
                 self._advance_world(cards, frozen, dt)
-                t = t + dt
-                for c in cards:
-                    c.state = State(t, c.state.positions, c.state.velocities, c.state.previous)
+                t = self._time
+                for c in cards:     # the still cards keep the world's time
+                    if not (c.phase in (RELEASE, FLIGHT) or c.awake):
+                        c.state = State(t, c.state.positions, c.state.velocities, c.state.previous)
                 self._events(cards, t)
                 record()
                 if bar is not None:
@@ -1027,15 +1039,50 @@ class CardSpring:
         return dt
 
     def _advance_world(self, cards: list[_Card], frozen, dt: float) -> None:
-        """A world step of ``dt`` (s): every cluster of moving cards that may touch in it
+        """A world step of ``dt`` (s), from ``self._time``.
+
+        Every cluster of moving cards that may touch within a flight step
         (:meth:`_clusters`) is stepped on its own, and split in halves on its own while
         its Newton fails or its contact ends too deep, so one hard impact does not make
-        every card of the deck take tiny steps."""
+        every card of the deck take tiny steps. Multi-rate: while a card is released
+        the world steps at ``release.dt``, but a cluster with no card in the release or
+        pushed in the hand keeps ``flight.dt``: it lags the world by less than one flight
+        step and steps once the world has gone a flight step past it. Cards that come
+        together at different times are brought level first (the lagging ones step on
+        their own up to the others' time)."""
         self._wake(cards, dt)
+        start, end = self._time, self._time + dt
+        slow = self.scene.flight.dt
         moving = [c for c in cards if c.phase in (RELEASE, FLIGHT) or c.awake]
-        for cluster in self._clusters(moving, dt):
-            self._advance_cluster(set(cluster), cards, frozen, dt, 0)
+        for cluster in self._clusters(moving, max(dt, slow)):
+            members = [cards[k] for k in cluster]
+            fast = any(c.phase == RELEASE or (c.phase == HELD and c.awake) for c in members)
+            t_c = max(c.state.t for c in members)
+            self._level(members, cards, frozen, t_c)
+            if (fast or end - t_c > slow + 1e-12) and t_c < start - 1e-12:
+                self._level(members, cards, frozen, start)
+                t_c = start
+            if fast or end - t_c >= slow - 1e-12:
+                grown = set(cluster)
+                self._advance_cluster(grown, cards, frozen, end - t_c, 0)
+                for k in grown:
+                    c = cards[k]
+                    c.state = State(end, c.state.positions, c.state.velocities, c.state.previous)
+        self._time = end
         self.stats["steps"] += 1
+
+    def _level(self, members: list[_Card], cards: list[_Card], frozen, t: float) -> None:
+        """Step the members of a cluster that lag behind time ``t`` (s) up to it, each set
+        of equal time on its own."""
+        behind: dict[float, set[int]] = {}
+        for c in members:
+            if c.state.t < t - 1e-12:
+                behind.setdefault(c.state.t, set()).add(c.index)
+        for t0, group in behind.items():
+            self._advance_cluster(group, cards, frozen, t - t0, 0)
+            for k in group:
+                c = cards[k]
+                c.state = State(t, c.state.positions, c.state.velocities, c.state.previous)
 
     def _advance_cluster(self, members: set[int], cards: list[_Card], frozen, dt: float,
                          depth: int) -> None:
@@ -1170,6 +1217,15 @@ class CardSpring:
         # fast at an impact) halves the step
         deepest = coupling.depth(links, {**fixed, **{k: tr.state.positions for k, tr in trials.items()}},
                                  self.contact_thickness)
+        # implicit Euler's energy identity: a step along which the elastic energy is far
+        # from convex (a card turned far in one step) creates energy; halve it
+        for c in moving:
+            tr = trials[c.index]
+            if not tr.midpoint and depth < MAX_HALVINGS:
+                term = self._curvature_term(c.state.positions, tr.state.positions)
+                if term < -IE_ENERGY_SLACK:
+                    raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
+                                           time=c.state.t, dt=dt, residual=-term)
         if deepest > CONTACT_TOLERANCE:
             if depth < MAX_HALVINGS:
                 raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
