@@ -1,7 +1,7 @@
 """The default scene (four poker cards, 25 nodes) end to end, as the issue states it:
 every card leaves the hand, lands and rests; no node penetrates the floor or another card
 by more than 1e-5 m; the energy budget closes; card-card contact creates no energy; a
-second run rests every card at the same place. About 30 s a run: the runs CI makes of the
+second run rests every card at the same place. About 15 s a run: the runs CI makes of the
 production scene."""
 
 import numpy as np
