@@ -361,15 +361,20 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     rows = make_rows(contacts, friction)
     n_rows = len(rows.contact)
     cards = sorted(problems)
-    A, D = {}, {}
+    # each card's own rows only (a pile of cards has many rows, each on two cards): the
+    # row matrices, back-substitutions and Schur blocks stay the size of one card's rows
+    A, D, own = {}, {}, {}
     fixed = fixed or {}
     q0 = {**fixed, **{k: problems[k].state.positions for k in cards}}
     qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
     for k in cards:
         p = problems[k]
         n = p.system.beam.n_nodes
-        A[k] = _row_matrix(contacts, rows, rows.e, k, n, p.stencil.beta_end)
-        D[k] = _row_matrix(contacts, rows, rows.d, k, n)
+        on = np.flatnonzero((contacts.a[rows.contact] == k) | (contacts.b[rows.contact] == k))
+        mine = Rows(rows.contact[on], rows.tangential[on], rows.e[on], rows.d[on])
+        own[k] = on
+        A[k] = _row_matrix(contacts, mine, mine.e, k, n, p.stencil.beta_end)
+        D[k] = _row_matrix(contacts, mine, mine.d, k, n)
     h = problems[cards[0]].dt
     # row values: thickness along n, the start's relative position along tau (stick)
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
@@ -387,7 +392,7 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     lam[rows.tangential] = contacts.force_t[c_idx[rows.tangential]]
     tol: dict[int, float] = {}
     for k in start:
-        problems[k].extra = (D[k].T @ lam).reshape(-1, 2)
+        problems[k].extra = (D[k].T @ lam[own[k]]).reshape(-1, 2)
         tol[k] = problems[k].cold_tolerance()
     last: dict[int, float] = {}
     for it in range(max_iterations + 1):
@@ -395,7 +400,7 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         done = True
         for k in cards:
             p = problems[k]
-            p.extra = (D[k].T @ lam).reshape(-1, 2)
+            p.extra = (D[k].T @ lam[own[k]]).reshape(-1, 2)
             r, ab = p.linearise(x[k])
             norm = float(np.abs(r * p.scale).max())
             if not np.isfinite(norm):
@@ -404,7 +409,9 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
                 tol[k] = p.tolerance(norm)
             done &= norm <= tol[k]
             lin[k] = (r, ab)
-        g = sum(A[k] @ x[k] for k in cards) - c + soft * lam
+        g = soft * lam - c
+        for k in cards:
+            g[own[k]] += A[k] @ x[k]
         v_scale = max(float(np.max(np.abs(x[k]))) for k in cards)
         ratio = {k: float(np.abs(lin[k][0] * problems[k].scale).max()) / tol[k] for k in cards}
         # within 100 tol and no longer falling: the round-off floor (see newton.STAGNATION)
@@ -416,7 +423,7 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         if it == max_iterations:
             return None
         H = np.zeros((n_rows, n_rows))
-        rhs = -g
+        rhs = -g.copy()
         sol = {}
         for k in cards:
             p = problems[k]
@@ -427,20 +434,22 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
             if info != 0 or not np.all(np.isfinite(s)):
                 return None
             sol[k] = s
-            H += A[k] @ s[:, 1:]
-            rhs = rhs - A[k] @ s[:, 0]
+            H[np.ix_(own[k], own[k])] += A[k] @ s[:, 1:]
+            rhs[own[k]] -= A[k] @ s[:, 0]
         diag = np.abs(np.diag(H))
         H[np.diag_indices(n_rows)] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
         dlam = np.linalg.solve(H, rhs) if n_rows else rhs
         for k in cards:
-            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam
+            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam[own[k]]
         lam = lam + dlam
     dn = np.where(rows.tangential[:, None], 0.0, contacts.normal[c_idx] if n_rows else rows.d)
     normal, tangential = {}, {}
     for k in cards:
         n = problems[k].system.beam.n_nodes
-        full = (D[k].T @ lam).reshape(-1, 2)
-        nf = (_row_matrix(contacts, rows, dn, k, n).T @ lam).reshape(-1, 2)
+        on = own[k]
+        mine = Rows(rows.contact[on], rows.tangential[on], rows.e[on], rows.d[on])
+        full = (D[k].T @ lam[on]).reshape(-1, 2)
+        nf = (_row_matrix(contacts, mine, dn[on], k, n).T @ lam[on]).reshape(-1, 2)
         normal[k], tangential[k] = nf, full - nf
         problems[k].extra = full
     return JointSolution(x, lam, normal, tangential, it)
