@@ -70,7 +70,7 @@ def _scene(n_cards: int):
     return scene.replace(deck={"n_cards": n_cards}, output={"render": False, "progress": False})
 
 
-def _call(runner: Callable, scene, out_dir: str):
+def _call(runner: Callable, scene, out_dir: str, wall_limit: float | None = None):
     """Call the runner with whatever output-folder and switches its signature takes: no
     output at all where ``out=None`` is accepted (the simulation alone), else a
     temporary folder."""
@@ -88,6 +88,8 @@ def _call(runner: Callable, scene, out_dir: str):
                         ("vtk", False)):
         if name in params:
             kwargs[name] = value
+    if wall_limit is not None and "wall_limit" in params:
+        kwargs["wall_limit"] = wall_limit
     return runner(scene, **kwargs)
 
 
@@ -97,7 +99,9 @@ def measure(n_cards: int, repeats: int, timeout: float | None = None) -> SceneRo
     Each run is a child process (``python -m benchmarks.scenes N``, same environment, so the
     same pinned BLAS) killed after ``timeout`` s: a scene that hangs or diverges becomes a
     note in the table instead of stalling the benchmark. The child times only the call of
-    the runner.
+    the runner. A deck gets a wall-clock limit a little under ``timeout``, so a run too
+    long to finish says how far it got (simulated time, cards released, landed, at rest)
+    instead of being killed.
     """
     name = "default (4 cards)" if n_cards == 4 else f"deck ({n_cards} cards)"
     if find_runner() is None:
@@ -107,7 +111,8 @@ def measure(n_cards: int, repeats: int, timeout: float | None = None) -> SceneRo
     samples, note = [], ""
     for _ in range(repeats):
         try:
-            proc = subprocess.run([sys.executable, "-m", "benchmarks.scenes", str(n_cards)],
+            limit = [] if n_cards <= 4 else [str(max(timeout - 120.0, 0.5 * timeout))]
+            proc = subprocess.run([sys.executable, "-m", "benchmarks.scenes", str(n_cards)] + limit,
                                   capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             note = f"timed out after {timeout:g} s"
@@ -121,13 +126,17 @@ def measure(n_cards: int, repeats: int, timeout: float | None = None) -> SceneRo
         if "error" in out:
             note = f"failed: {out['error']}"[:200]
             break
+        if "stopped" in out:
+            note = out["stopped"][:300]
+            break
         samples.append(out["wall_s"])
         note = out.get("note", "")
     return SceneRow(name, n_cards, Timing.of(samples) if samples else None, note)
 
 
-def measure_in_process(n_cards: int) -> dict:
-    """One run in this process: {"wall_s", "note"} or {"error"} (what the child prints)."""
+def measure_in_process(n_cards: int, wall_limit: float | None = None) -> dict:
+    """One run in this process: {"wall_s", "note"}, {"stopped"} (at ``wall_limit``, s) or
+    {"error"} (what the child prints)."""
     runner = find_runner()
     if runner is None:
         return {"error": NOT_AVAILABLE}
@@ -135,8 +144,10 @@ def measure_in_process(n_cards: int) -> dict:
         try:
             scene = _scene(n_cards)
             t0 = time.perf_counter()
-            result = _call(runner, scene, tmp)
+            result = _call(runner, scene, tmp, wall_limit)
             wall = time.perf_counter() - t0
+            if getattr(result, "status", "ok") == "stopped":
+                return {"stopped": getattr(result, "message", "stopped")}
         except Exception as exc:  # a scene module mid-development must not sink the rest
             return {"error": f"{type(exc).__name__}: {exc}"}
     return {"wall_s": wall, "note": _describe(result)}
@@ -179,4 +190,5 @@ if __name__ == "__main__":  # the child process of measure(): one run, one JSON 
     import os
     for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(_var, "1")
-    print(json.dumps(measure_in_process(int(sys.argv[1]) if len(sys.argv) > 1 else 4)))
+    print(json.dumps(measure_in_process(int(sys.argv[1]) if len(sys.argv) > 1 else 4,
+                                        float(sys.argv[2]) if len(sys.argv) > 2 else None)))

@@ -271,7 +271,8 @@ class SpringResult:
     energy_times, energy : (E,) s and (E, 9) J per saved step of the deck's totals: kinetic,
         elastic, gravitational, initial, hand, damping, drag, friction, contact.
     max_ground_penetration, max_card_penetration : over all saved steps, m (>= 0).
-    status : "ok" or "failed"; message: why it failed; wall_time: s.
+    status : "ok", "failed" or "stopped" (at the wall-clock limit); message: why it failed
+        or where it stopped; wall_time: s.
     unresolved_steps : steps that ended at the cap of active-set passes.
     deep_contact_steps : steps whose card contact ended deeper than CONTACT_TOLERANCE even
         at the smallest step (kept; their depth is in max_card_penetration).
@@ -380,9 +381,17 @@ class CardSpring:
         Show a tqdm progress bar (None: the scene's ``output.progress``).
     frame_callback : callable, optional
         Called with (time, positions (C, N, 2), phases) at every frame (VTK writing).
+    wall_limit : float, optional
+        Wall-clock seconds after which the run stops where it is and returns what it has
+        (status "stopped", the message says the simulated time reached): for benchmarks
+        of scenes too long to finish.
     """
 
-    def __init__(self, scene: Scene, progress: bool | None = None, frame_callback=None) -> None:
+    def __init__(self, scene: Scene, progress: bool | None = None, frame_callback=None,
+                 wall_limit: float | None = None) -> None:
+        if wall_limit is not None and not wall_limit > 0.0:
+            raise ValueError(f"wall_limit = {wall_limit!r} s: must be positive (or None, no limit)")
+        self.wall_limit = wall_limit
         self.scene = scene
         self.card = scene.card.card()
         self.thickness = scene.card.contact_thickness
@@ -896,7 +905,7 @@ class CardSpring:
 
     def run(self) -> SpringResult:
         """Run the scene; raises :class:`SpringError` (with the partial result) on failure."""
-        start_wall = time.perf_counter()
+        start_wall = self._wall0 = time.perf_counter()
         self.check()
         sc = self.scene
         self.dt_max = max(sc.hand.dt, sc.release.dt, sc.flight.dt)
@@ -1002,9 +1011,13 @@ class CardSpring:
                                 deep_contact_steps=self.stats["deep"])
 
         record(force=True)
+        stopped = ""
         try:
             while t < t_end - 1e-12:
                 if all(c.phase == REST for c in cards):
+                    break
+                if self.wall_limit is not None and time.perf_counter() - self._wall0 > self.wall_limit:
+                    stopped = self._stop_message(cards, t - t0)
                     break
                 dt = self._dt(cards)
                 self._advance_world(cards, frozen, dt)
@@ -1027,7 +1040,14 @@ class CardSpring:
                 bar.close()
         if not frames_t or frames_t[-1] < t:
             record(force=True)
-        return partial("ok", "")
+        return partial("stopped", stopped) if stopped else partial("ok", "")
+
+    def _stop_message(self, cards: list[_Card], simulated: float) -> str:
+        s = [c.summary for c in cards]
+        return (f"stopped at the wall-clock limit of {self.wall_limit:g} s after {simulated:.4g} s "
+                f"simulated: {sum(x.release_time is not None for x in s)} of {len(s)} cards released, "
+                f"{sum(x.first_ground_time is not None for x in s)} landed, "
+                f"{sum(x.rest_time is not None for x in s)} at rest")
 
     def _dt(self, cards: list[_Card]) -> float:
         sc = self.scene
@@ -1405,7 +1425,8 @@ class CardSpring:
 
 
 def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = None,
-                progress: bool | None = None, render: bool | None = None) -> SpringResult:
+                progress: bool | None = None, render: bool | None = None,
+                wall_limit: float | None = None) -> SpringResult:
     """Run a card spring scene.
 
     Parameters
@@ -1415,6 +1436,8 @@ def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = 
         animation (None: write nothing)
     progress : show a progress bar (None: the scene's output.progress)
     render : write the animation (None: the scene's output.render); needs ``out``
+    wall_limit : wall-clock seconds after which the run stops and returns what it has
+        (status "stopped"; None: no limit)
 
     Returns
     -------
@@ -1430,10 +1453,10 @@ def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if out is None:
-        return CardSpring(scene, progress).run()
+        return CardSpring(scene, progress, wall_limit=wall_limit).run()
     from . import io
     writer = io.FrameWriter(Path(out), scene)
-    sim = CardSpring(scene, progress, writer.write)
+    sim = CardSpring(scene, progress, writer.write, wall_limit=wall_limit)
     try:
         result = sim.run()
     except SpringError as exc:
@@ -1451,16 +1474,21 @@ def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = 
 
 
 def _bench(argv: list[str] | None = None) -> int:
-    """``python -m debspring.spring --bench [--cards 52]``: time a deck without output."""
+    """``python -m debspring.spring --bench [--cards 52] [--wall-limit S]``: time a deck
+    without output; with a wall-clock limit, say how far it got."""
     ap = argparse.ArgumentParser(prog="python -m debspring.spring")
     ap.add_argument("--bench", action="store_true", help="time the scene without writing files")
     ap.add_argument("--cards", type=int, default=52, help="number of cards (default 52)")
+    ap.add_argument("--wall-limit", type=float, default=None,
+                    help="stop after this many wall-clock seconds and report how far it got")
     ap.add_argument("scene", nargs="?", default="default")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene).replace(deck={"n_cards": args.cards}, output={"render": False})
-    res = card_spring(scene, progress=True)
+    res = card_spring(scene, progress=True, wall_limit=args.wall_limit)
     rest = sum(c.rest_time is not None for c in res.cards)
-    print(json.dumps({"cards": args.cards, "wall_time_s": res.wall_time, "steps": res.steps,
+    simulated = float(res.times[-1] - res.times[0]) if len(res.times) else 0.0
+    print(json.dumps({"cards": args.cards, "status": res.status, "message": res.message,
+                      "wall_time_s": res.wall_time, "simulated_s": simulated, "steps": res.steps,
                       "at_rest": rest, "energy_closure": res.energy_closure,
                       "max_ground_penetration_m": res.max_ground_penetration,
                       "max_card_penetration_m": res.max_card_penetration}, indent=2))

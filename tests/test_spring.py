@@ -142,3 +142,17 @@ def test_a_card_at_rest_wakes_only_when_its_support_cannot_hold(normal, factor, 
              SimpleNamespace(index=1, phase=REST, quiet_since=0.0, awake=False)]
     assert (sim._wake_loaded(cards, links, {}) == {1}) is wakes
     assert (cards[1].phase != REST) is wakes
+
+
+def test_a_wall_clock_limit_stops_the_run_and_keeps_what_it_has(tmp_path):
+    """wall_limit (for benchmarks of decks too long to finish): the run stops at the first
+    world step past the limit, returns status "stopped" with where it got to, and the
+    output folder holds the summary and frames of what ran."""
+    res = card_spring(Scene().replace(deck={"n_cards": 2}, **SMALL), out=tmp_path, wall_limit=1e-3)
+    assert res.status == "stopped" and "wall-clock limit" in res.message
+    assert "1 of 2 cards released" in res.message
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "stopped" and summary["message"] == res.message
+    assert (tmp_path / "cards.pvd").exists()
+    with pytest.raises(ValueError, match="wall_limit"):
+        CardSpring(Scene(), wall_limit=0.0)
