@@ -271,6 +271,10 @@ class Rows:
     e: Array
     d: Array
 
+    def take(self, select) -> Rows:
+        """The rows that ``select`` (bool or index array) picks."""
+        return Rows(self.contact[select], self.tangential[select], self.e[select], self.d[select])
+
 
 def make_rows(contacts: CardContacts, friction: float) -> Rows:
     """A normal row per contact (force along n, or n + mu s tau when slipping) and a
@@ -363,18 +367,17 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     cards = sorted(problems)
     # each card's own rows only (a pile of cards has many rows, each on two cards): the
     # row matrices, back-substitutions and Schur blocks stay the size of one card's rows
-    A, D, own = {}, {}, {}
+    A, D, own, mine = {}, {}, {}, {}
     fixed = fixed or {}
     q0 = {**fixed, **{k: problems[k].state.positions for k in cards}}
     qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
     for k in cards:
         p = problems[k]
         n = p.system.beam.n_nodes
-        on = np.flatnonzero((contacts.a[rows.contact] == k) | (contacts.b[rows.contact] == k))
-        mine = Rows(rows.contact[on], rows.tangential[on], rows.e[on], rows.d[on])
-        own[k] = on
-        A[k] = _row_matrix(contacts, mine, mine.e, k, n, p.stencil.beta_end)
-        D[k] = _row_matrix(contacts, mine, mine.d, k, n)
+        own[k] = np.flatnonzero((contacts.a[rows.contact] == k) | (contacts.b[rows.contact] == k))
+        mine[k] = rows.take(own[k])
+        A[k] = _row_matrix(contacts, mine[k], mine[k].e, k, n, p.stencil.beta_end)
+        D[k] = _row_matrix(contacts, mine[k], mine[k].d, k, n)
     h = problems[cards[0]].dt
     # row values: thickness along n, the start's relative position along tau (stick)
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
@@ -447,9 +450,8 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     for k in cards:
         n = problems[k].system.beam.n_nodes
         on = own[k]
-        mine = Rows(rows.contact[on], rows.tangential[on], rows.e[on], rows.d[on])
         full = (D[k].T @ lam[on]).reshape(-1, 2)
-        nf = (_row_matrix(contacts, mine, dn[on], k, n).T @ lam[on]).reshape(-1, 2)
+        nf = (_row_matrix(contacts, mine[k], dn[on], k, n).T @ lam[on]).reshape(-1, 2)
         normal[k], tangential[k] = nf, full - nf
         problems[k].extra = full
     return JointSolution(x, lam, normal, tangential, it)
@@ -494,7 +496,7 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
     cards = sorted(velocities)
     velocities = {**velocities, **{k: np.zeros_like(positions[k]) for k in fixed}}
     for _ in range(4):
-        sub = Rows(rows.contact[active], rows.tangential[active], rows.e[active], rows.d[active])
+        sub = rows.take(active)
         if not len(sub.contact):
             return out
         mats = {}

@@ -98,8 +98,9 @@ def _boxes_meet(p: Array, q: Array, margin: float) -> bool:
                 and np.all(q.min(axis=0) <= p.max(axis=0) + margin))
 
 
-def _components(cards: list[int], links: coupling.CardContacts) -> list[list[int]]:
-    """The cards (deck indices) in sets joined by card-card contacts."""
+def _groups(cards: list[int], pairs) -> list[list[int]]:
+    """The cards (deck indices) in sets joined by ``pairs`` (a, b) (union-find; pairs
+    with a card not in ``cards`` are ignored)."""
     parent = {k: k for k in cards}
 
     def root(k: int) -> int:
@@ -107,13 +108,18 @@ def _components(cards: list[int], links: coupling.CardContacts) -> list[list[int
             k = parent[k]
         return k
 
-    for a, b in zip(links.a.tolist(), links.b.tolist()):
+    for a, b in pairs:
         if a in parent and b in parent:
             parent[root(a)] = root(b)
     groups: dict[int, list[int]] = {}
     for k in cards:
         groups.setdefault(root(k), []).append(k)
     return list(groups.values())
+
+
+def _components(cards: list[int], links: coupling.CardContacts) -> list[list[int]]:
+    """The cards (deck indices) in sets joined by card-card contacts."""
+    return _groups(cards, zip(links.a.tolist(), links.b.tolist()))
 
 
 class SpringError(RuntimeError):
@@ -590,9 +596,10 @@ class CardSpring:
         return s1.t, s1.positions, s1.velocities
 
     def _account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
-                 reaction: Array, dt: float, hand_forces=(), contacts=None, trial=None,
-                 midpoint: bool | None = None) -> None:
-        """Add the step's work of every force to ``budget`` and refresh its energies."""
+                 reaction: Array, dt: float, hand_forces=(), trial=None,
+                 midpoint: bool | None = None, curvature: float | None = None) -> None:
+        """Add the step's work of every force to ``budget`` and refresh its energies
+        (``curvature``: the step's :meth:`_curvature_term`, where already computed)."""
         midpoint = self.midpoint if midpoint is None else midpoint
         t, q, v = self._eval_point(s0, s1, v_start, midpoint)
         m = system.masses
@@ -600,8 +607,9 @@ class CardSpring:
             # implicit Euler's own dissipation, from its discrete energy identity:
             # dKE + dU = h F(q1, v1) . v1 - 1/2 m |v1 - v0|^2 - (grad U(q1) . dq - dU)
             dv = s1.velocities - v_start
-            budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + \
-                self._curvature_term(s0.positions, s1.positions)
+            if curvature is None:
+                curvature = self._curvature_term(s0.positions, s1.positions)
+            budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + curvature
 
         def work(force: Array) -> float:
             return dt * float(np.einsum("na,na->", force, v))
@@ -662,15 +670,13 @@ class CardSpring:
             if c.index in frozen:
                 obs["stack"] = frozen[c.index]
         behind = self._cards[c.index + 1] if c.index + 1 < len(self._cards) else None
-        still = []
         if c.phase == HELD and behind is not None and behind.phase == HELD and not behind.awake:
             # the card behind a held card is held still by the hand and the deck: an
             # obstacle (its reaction goes to the hand), so a push does not run down the deck
-            still.append(behind)
-        for o in still:
-            q = o.state.positions
-            obs[f"card{o.index}"] = Polyline(f"card{o.index}", o.index, q, np.zeros_like(q),
-                                             self.contact_thickness, self.scene.deck.card_friction)
+            q = behind.state.positions
+            obs[f"card{behind.index}"] = Polyline(f"card{behind.index}", behind.index, q,
+                                                  np.zeros_like(q), self.contact_thickness,
+                                                  self.scene.deck.card_friction)
         return obs
 
     def _resting_near(self, moving: list[_Card], cards: list[_Card], dt: float) -> dict[int, Array]:
@@ -1083,11 +1089,7 @@ class CardSpring:
                 self._level(members, cards, frozen, start)
                 t_c = start
             if fast or end - t_c >= slow - 1e-12:
-                grown = set(cluster)
-                self._advance_cluster(grown, cards, frozen, end - t_c, 0)
-                for k in grown:
-                    c = cards[k]
-                    c.state = State(end, c.state.positions, c.state.velocities, c.state.previous)
+                self._advance_to(set(cluster), cards, frozen, t_c, end)
         self._time = end
         self.stats["steps"] += 1
 
@@ -1099,10 +1101,16 @@ class CardSpring:
             if c.state.t < t - 1e-12:
                 behind.setdefault(c.state.t, set()).add(c.index)
         for t0, group in behind.items():
-            self._advance_cluster(group, cards, frozen, t - t0, 0)
-            for k in group:
-                c = cards[k]
-                c.state = State(t, c.state.positions, c.state.velocities, c.state.previous)
+            self._advance_to(group, cards, frozen, t0, t)
+
+    def _advance_to(self, members: set[int], cards: list[_Card], frozen, t0: float,
+                    t1: float) -> None:
+        """Step the cluster ``members`` from its time t0 to t1 (s); its cards (with any the
+        step woke) then carry t1 exactly, so clocks summed step by step do not drift."""
+        self._advance_cluster(members, cards, frozen, t1 - t0, 0)
+        for k in members:
+            c = cards[k]
+            c.state = State(t1, c.state.positions, c.state.velocities, c.state.previous)
 
     def _advance_cluster(self, members: set[int], cards: list[_Card], frozen, dt: float,
                          depth: int) -> None:
@@ -1121,30 +1129,15 @@ class CardSpring:
         """The moving cards (deck indices) in sets that may touch within a step of ``dt``
         (s): joined by a contact, or with boxes closer than the distance both may cover
         (their contact thickness plus twice their top speed times dt)."""
-        parent = {c.index: c.index for c in moving}
-
-        def root(k: int) -> int:
-            while parent[k] != k:
-                k = parent[k]
-            return k
-
-        def join(a: int, b: int) -> None:
-            parent[root(a)] = root(b)
-
-        for a, b in zip(self.links.a.tolist(), self.links.b.tolist()):
-            if a in parent and b in parent:
-                join(a, b)
+        pairs = list(zip(self.links.a.tolist(), self.links.b.tolist()))
         reach = {c.index: 2.0 * dt * float(np.max(np.linalg.norm(c.state.velocities, axis=1)))
                  for c in moving}
         for x, c in enumerate(moving):
             for o in moving[x + 1:]:
                 if _boxes_meet(c.state.positions, o.state.positions,
                                2.0 * self.contact_thickness + reach[c.index] + reach[o.index]):
-                    join(c.index, o.index)
-        groups: dict[int, list[int]] = {}
-        for c in moving:
-            groups.setdefault(root(c.index), []).append(c.index)
-        return list(groups.values())
+                    pairs.append((c.index, o.index))
+        return _groups([c.index for c in moving], pairs)
 
     def _can_wake(self, c: _Card, o: _Card) -> bool:
         """Whether moving card ``o`` may wake the still card ``c`` by coming near it: a
@@ -1239,13 +1232,12 @@ class CardSpring:
                                  self.contact_thickness)
         # implicit Euler's energy identity: a step along which the elastic energy is far
         # from convex (a card turned far in one step) creates energy; halve it
-        for c in moving:
-            tr = trials[c.index]
-            if not tr.midpoint and depth < MAX_HALVINGS:
-                term = self._curvature_term(c.state.positions, tr.state.positions)
-                if term < -IE_ENERGY_SLACK:
-                    raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
-                                           time=c.state.t, dt=dt, residual=-term)
+        curvature = {c.index: self._curvature_term(c.state.positions, trials[c.index].state.positions)
+                     for c in moving if not trials[c.index].midpoint}
+        for k, term in curvature.items():
+            if term < -IE_ENERGY_SLACK and depth < MAX_HALVINGS:
+                raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
+                                       time=cards[k].state.t, dt=dt, residual=-term)
         if deepest > CONTACT_TOLERANCE:
             if depth < MAX_HALVINGS:
                 raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
@@ -1258,7 +1250,7 @@ class CardSpring:
             hand_forces = (c.hand,) if c.hand is not None else ()
             self._account(c.summary.budget, systems[c.index], c.state, trial.state, trial.v_start,
                           trial.reaction, dt, hand_forces=hand_forces, trial=trial,
-                          midpoint=trial.midpoint)
+                          midpoint=trial.midpoint, curvature=curvature.get(c.index))
         self._exchange(moving, trials, links, dt)
         for c in moving:
             trial = trials[c.index]
@@ -1282,20 +1274,20 @@ class CardSpring:
         # have changed since, so not by the final components)
         pool = [k for k, tr in trials.items() if np.any(tr.extra[0]) or np.any(tr.extra[1])
                 or tr.card_reset != 0.0]
-        for group in ([pool] if pool else []):
-            work = {}
-            for k in group:
-                tr = trials[k]
-                _, _, v = self._eval_point(start[k], tr.state, tr.v_start, tr.midpoint)
-                en, et = tr.extra
-                work[k] = (dt * float(np.einsum("na,na->", en, v)),
-                           dt * float(np.einsum("na,na->", et, v)), tr.card_reset)
-            for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
-                lost = -sum(w[part] for w in work.values())
-                for k in group:
-                    b = next(c for c in moving if c.index == k).summary.budget
-                    b.exchange += work[k][part] + lost / len(group)
-                    setattr(b, name, getattr(b, name) + lost / len(group))
+        budgets = {c.index: c.summary.budget for c in moving}
+        work = {}
+        for k in pool:
+            tr = trials[k]
+            _, _, v = self._eval_point(start[k], tr.state, tr.v_start, tr.midpoint)
+            en, et = tr.extra
+            work[k] = (dt * float(np.einsum("na,na->", en, v)),
+                       dt * float(np.einsum("na,na->", et, v)), tr.card_reset)
+        for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
+            lost = -sum(w[part] for w in work.values())
+            for k in pool:
+                b = budgets[k]
+                b.exchange += work[k][part] + lost / len(pool)
+                setattr(b, name, getattr(b, name) + lost / len(pool))
 
     def _worst_card_gap(self, cards: list[_Card], latest: dict[int, State], moving) -> float:
         worst = np.inf
