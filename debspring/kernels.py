@@ -198,6 +198,21 @@ def _dashpot_loop(q, v, rest, beta_EA, jacobians, grad, damp, stiff):
             _edge_block(stiff, e, sxx, sxy, syx, syy)
 
 
+def _drag_loop(v, c, force, dv):
+    """Node-local quadratic drag and its velocity Jacobian; the formulas are at
+    :class:`debspring.spring.QuadraticDrag`, whose NumPy form is the reference."""
+    for i in range(v.shape[0]):
+        vx, vy = v[i, 0], v[i, 1]
+        speed = np.sqrt(vx * vx + vy * vy)
+        force[i, 0] = -c[i] * speed * vx
+        force[i, 1] = -c[i] * speed * vy
+        safe = speed if speed > 0.0 else 1.0
+        dv[i, 0, 0] = -c[i] * (speed + vx * vx / safe)
+        dv[i, 0, 1] = -c[i] * vx * vy / safe
+        dv[i, 1, 0] = dv[i, 0, 1]
+        dv[i, 1, 1] = -c[i] * (speed + vy * vy / safe)
+
+
 def _closest_loop(points, chain, dist, point, segment, param):
     # the arithmetic of contact.closest_on_polyline, point by point; the first of equal
     # distances wins, as with argmin
@@ -231,6 +246,7 @@ if COMPILED:
     _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
     _dashpot_loop = numba.njit(cache=True)(_dashpot_loop)
     _closest_loop = numba.njit(cache=True)(_closest_loop)
+    _drag_loop = numba.njit(cache=True)(_drag_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -328,3 +344,15 @@ def closest_on_polyline(points, chain):
     _closest_loop(np.ascontiguousarray(points, dtype=float), np.ascontiguousarray(chain, dtype=float),
                   dist, point, segment, param)
     return dist, point, segment, param
+
+
+def quadratic_drag(velocities, coefficients):
+    """:class:`debspring.spring.QuadraticDrag` compiled: (force (N, 2) in N, d force / d v
+    (N, 2, 2) in N s/m); None where numba is absent (the NumPy form takes ~30 us a call,
+    a dozen small array operations, at every Newton residual of a card in the air)."""
+    if not COMPILED:
+        return None
+    n = len(velocities)
+    force, dv = np.empty((n, 2)), np.empty((n, 2, 2))
+    _drag_loop(np.ascontiguousarray(velocities, dtype=float), coefficients, force, dv)
+    return force, dv

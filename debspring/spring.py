@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import coupling
+from . import coupling, kernels
 from .beam import DiscreteBeam
 from .constraints import Constraints
 from .contact import (
@@ -145,6 +145,13 @@ class QuadraticDrag:
     coefficients: Array
 
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
+        compiled = kernels.quadratic_drag(velocities, self.coefficients)
+        if compiled is not None:
+            return NodeForce(compiled[0], None, compiled[1])
+        return self.reference(velocities)
+
+    def reference(self, velocities: Array) -> NodeForce:
+        """The NumPy form (the compiled kernel is tested against it)."""
         speed = np.linalg.norm(velocities, axis=1)
         c = self.coefficients
         force = -(c * speed)[:, None] * velocities
@@ -511,7 +518,8 @@ class CardSpring:
         return Constraints(n).fix(n - 1).slide(0, self.front)
 
     def _held_forces(self, hand: PDHand | None, damping: float, extra=()) -> list:
-        forces = [self.gravity, ViscousDamping(damping), self.drag]
+        # no damping term at zero rate: it would add zeros at every Newton residual
+        forces = [self.gravity, self.drag] + ([ViscousDamping(damping)] if damping > 0.0 else [])
         if hand is not None:
             forces.append(hand)
         return forces + list(extra)

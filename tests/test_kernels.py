@@ -62,3 +62,23 @@ def test_fused_midpoint_discrete_gradient_matches_the_numpy_path(monkeypatch):
     assert np.allclose(fused.gradient, reference.gradient, rtol=1e-12, atol=1e-12 * np.abs(reference.gradient).max())
     for a, b in ((fused.stretch_hess, reference.stretch_hess), (fused.bend_hess, reference.bend_hess)):
         assert np.allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+
+
+def test_compiled_drag_matches_numpy_form_and_finite_differences():
+    # the compiled drag against QuadraticDrag's NumPy form, a node at rest included
+    # (its Jacobian is -c |v| I = 0 there); and the Jacobian against central differences
+    from debspring.spring import QuadraticDrag
+    rng = np.random.default_rng(3)
+    drag = QuadraticDrag(rng.uniform(1e-5, 1e-4, 9))
+    v = rng.normal(scale=2.0, size=(9, 2))
+    v[4] = 0.0
+    got, ref = drag.evaluate(0.0, v, v, np.ones(9)), drag.reference(v)
+    assert np.allclose(got.force, ref.force, rtol=1e-14, atol=0.0)
+    assert np.allclose(got.d_velocity, ref.d_velocity, rtol=1e-14, atol=0.0)
+    h = 1e-6
+    for a in range(2):
+        dv = np.zeros_like(v)
+        dv[:, a] = h
+        fd = (drag.reference(v + dv).force - drag.reference(v - dv).force) / (2 * h)
+        keep = np.arange(9) != 4          # |v| is not differentiable at rest
+        assert np.allclose(got.d_velocity[keep, :, a], fd[keep], rtol=1e-7, atol=0.0)
