@@ -6,9 +6,22 @@ discrete gradient F(q0, q1) with F . (q1 - q0) = U(q1) - U(q0) makes the midpoin
 scheme conserve energy exactly for any U (Gonzalez 1996, "Time integration and discrete
 Hamiltonian systems", J. Nonlinear Sci. 6; McLachlan, Quispel & Robidoux 1999).
 
-Here the midpoint gradient of each element is corrected along its own deformation
-w = A d (d the element's displacement over the step, A removing the element's mean
-translation):
+Stretching, U_e = 1/2 EA l0 (lambda - 1)^2 with lambda = |e| / l0, depends on the edge
+through the quadratic invariant |e|^2 only, so its discrete gradient is taken in that
+invariant (Simo & Tarnow 1992, ZAMP 43; Gonzalez 1996, sec. 4): the tension is the
+divided difference of U in |e|^2 and acts along the mid edge,
+
+    g_e = 2 dU/d|e|^2 e_mid,   2 dU/d|e|^2 = EA (lambda0 + lambda1 - 2) / (l0 (lambda0 + lambda1)),
+
+in closed form, with no cancellation. g_e . (e1 - e0) = U(e1) - U(e0) exactly; the force
+is central, so angular momentum is conserved by the stretching too, and a rigid rotation
+over the step leaves it zero. (A midpoint gradient corrected along the displacement, the
+form used for bending below, sees the chord of a turning edge, shorter than either end by
+(omega h)^2 / 8: a card tumbling at 50 rad/s gets spurious axial forces of tens of newtons
+that Newton has to work off.)
+
+Bending is corrected element by element along its own deformation w = A d (d the
+element's displacement over the step, A removing the element's mean translation):
 
     F_e = grad U_e(q_mid) + c_e A d,   c_e = (U_e(q1) - U_e(q0) - grad U_e(q_mid) . d) / (d . A d).
 
@@ -64,6 +77,34 @@ def _element_numpy(u0: Array, u1: Array, gm: Array, g1: Array, hm: Array | None,
     return force, jac
 
 
+def stretch_discrete_gradient(beam: DiscreteBeam, q0: Array, q1: Array, hessian: bool
+                              ) -> tuple[Array, Array | None]:
+    """The stretching discrete gradient in the invariant |e|^2 (module docstring): element
+    gradients (N-1, 4) in N, minus the forces on each edge's two nodes, and with
+    ``hessian`` their Jacobian d/dq1 (N-1, 4, 4) in N/m,
+
+        d g_e / d e1 = 1/2 k I + 2 EA / (l0^2 (lambda0 + lambda1)^2 |e1|) e_mid e1^T,
+
+    k = 2 dU/d|e|^2 (not symmetric: the mid edge depends on q1 by half)."""
+    e0, e1 = q0[1:] - q0[:-1], q1[1:] - q1[:-1]
+    l0 = beam.rest_lengths
+    len1 = np.linalg.norm(e1, axis=1)
+    total = (np.linalg.norm(e0, axis=1) + len1) / l0
+    k = beam.card.EA * (total - 2.0) / (l0 * total)
+    g = k[:, None] * 0.5 * (e0 + e1)
+    force = np.concatenate([-g, g], axis=1)
+    if not hessian:
+        return force, None
+    w = 2.0 * beam.card.EA / (l0**2 * total**2 * len1)
+    m = 0.5 * k[:, None, None] * np.eye(2) + w[:, None, None] * (0.5 * (e0 + e1))[:, :, None] * e1[:, None, :]
+    jac = np.empty((len(m), 4, 4))
+    jac[:, :2, :2] = m
+    jac[:, 2:, 2:] = m
+    jac[:, :2, 2:] = -m
+    jac[:, 2:, :2] = -m
+    return force, jac
+
+
 def midpoint_forces(beam: DiscreteBeam, q0: Array, q1: Array, u0: tuple[Array, Array],
                     hessian: bool) -> ElasticState:
     """Discrete gradient of the elastic energy between ``q0`` and ``q1`` (N, 2), m.
@@ -81,10 +122,8 @@ def midpoint_forces(beam: DiscreteBeam, q0: Array, q1: Array, u0: tuple[Array, A
     end = beam.elements(q1, False)
     d = (q1 - q0).reshape(-1, 2)
     layout = beam.layout
-    ds = d[layout.stretch_nodes].reshape(-1, 4)
     db = d[layout.bend_nodes].reshape(-1, 6)
-    fs, js = _element(u0[0], end.stretch_energy, mid.stretch_grad, end.stretch_grad,
-                      mid.stretch_hess, ds, 2)
+    fs, js = stretch_discrete_gradient(beam, q0, q1, hessian)
     fb, jb = _element(u0[1], end.bend_energy, mid.bend_grad, end.bend_grad, mid.bend_hess, db, 3)
     grad = layout.gradient(fs, fb)
     return ElasticState(float(end.stretch_energy.sum()), float(end.bend_energy.sum()), grad,

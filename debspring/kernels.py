@@ -136,35 +136,51 @@ def _gradient_loop(u0, u1, gm, g1, hm, d, k, hessian, tiny, force, jac):
                     jac[e, i, j] = 0.5 * hm[e, i, j] + c * centering + ad[i] * dc[j]
 
 
+def _stretch_invariant_loop(e0, e1, rest, EA, hessian, energy, force, jac):
+    """The stretching discrete gradient of :func:`debspring.discrete_gradient.stretch_discrete_gradient`
+    (the formulas are there), its Jacobian d/dq1 and the energies at q1."""
+    for e in range(e0.shape[0]):
+        l0 = rest[e]
+        len0 = np.sqrt(e0[e, 0] * e0[e, 0] + e0[e, 1] * e0[e, 1])
+        len1 = np.sqrt(e1[e, 0] * e1[e, 0] + e1[e, 1] * e1[e, 1])
+        lam0, lam1 = len0 / l0, len1 / l0
+        total = lam0 + lam1
+        energy[e] = 0.5 * EA * l0 * (lam1 - 1.0) * (lam1 - 1.0)
+        coef = EA * (total - 2.0) / (l0 * total)
+        mx, my = 0.5 * (e0[e, 0] + e1[e, 0]), 0.5 * (e0[e, 1] + e1[e, 1])
+        force[e, 0] = -coef * mx
+        force[e, 1] = -coef * my
+        force[e, 2] = coef * mx
+        force[e, 3] = coef * my
+        if hessian:
+            half = 0.5 * coef
+            w = 2.0 * EA / (l0 * l0 * total * total * len1)
+            _edge_block(jac, e, half + w * mx * e1[e, 0], w * mx * e1[e, 1],
+                        w * my * e1[e, 0], half + w * my * e1[e, 1])
+
+
 def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian, tiny,
                    fs, js, fb, jb):
     """Both element discrete gradients between q0 and q1 in one compiled call; returns the
-    stretching and bending energies at q1."""
+    stretching and bending energies at q1 (``us0`` is not needed: the stretching form is
+    closed)."""
     ne = q0.shape[0] - 1
     qm = 0.5 * (q0 + q1)
     em = qm[1:] - qm[:-1]
     e1 = q1[1:] - q1[:-1]
     d = q1 - q0
-    nh = ne if hessian else 0
-    es_m, gs_m, hs_m = np.empty(ne), np.empty((ne, 4)), np.empty((nh, 4, 4))
-    us1, gs_1, none4 = np.empty(ne), np.empty((ne, 4)), np.empty((0, 4, 4))
-    _stretch_loop(em, rest, EA, hessian, es_m, gs_m, hs_m)
-    _stretch_loop(e1, rest, EA, False, us1, gs_1, none4)
+    us1 = np.empty(ne)
+    _stretch_invariant_loop(q0[1:] - q0[:-1], e1, rest, EA, hessian, us1, fs, js)
     nb = ne - 1
     nbh = nb if hessian else 0
     eb_m, gb_m, hb_m = np.empty(nb), np.empty((nb, 6)), np.empty((nbh, 6, 6))
     ub1, gb_1, none6 = np.empty(nb), np.empty((nb, 6)), np.empty((0, 6, 6))
     _bend_loop(em, lv, EI, natural, measure, hessian, eb_m, gb_m, hb_m)
     _bend_loop(e1, lv, EI, natural, measure, False, ub1, gb_1, none6)
-    ds = np.empty((ne, 4))
-    for e in range(ne):
-        for j in range(4):
-            ds[e, j] = d[e + j // 2, j % 2]
     db = np.empty((nb, 6))
     for e in range(nb):
         for j in range(6):
             db[e, j] = d[e + j // 2, j % 2]
-    _gradient_loop(us0, us1, gs_m, gs_1, hs_m, ds, 2, hessian, tiny, fs, js)
     _gradient_loop(ub0, ub1, gb_m, gb_1, hb_m, db, 3, hessian, tiny, fb, jb)
     return us1.sum(), ub1.sum()
 
@@ -196,6 +212,61 @@ def _dashpot_loop(q, v, rest, beta_EA, jacobians, grad, damp, stiff):
             syx, syy = cl * (ty * wx + rate * pxy), cl * (ty * wy + rate * pyy)
             _edge_block(damp, e, dxx, dxy, dxy, dyy)
             _edge_block(stiff, e, sxx, sxy, syx, syy)
+
+
+def _bend_dashpot_loop(q, v, lv, beta_EI, measure, jacobians, grad, damp, stiff):
+    """Bending dashpots: grad = c kappa_dot grad(kappa), c = beta_R EI / l_v, with
+    d/dv = c grad(kappa) grad(kappa)^T and d/dq = c (grad(kappa) (H v)^T + kappa_dot H),
+    H the Hessian of kappa; the NumPy reference with the formulas is
+    :func:`debspring.damping._bending_dashpots_numpy`."""
+    c1 = (-1.0, 1.0, 0.0)
+    c2 = (0.0, -1.0, 1.0)
+    dk_dq = np.empty(6)
+    hk = np.empty((6, 6))
+    for e in range(q.shape[0] - 2):
+        x1, y1 = q[e + 1, 0] - q[e, 0], q[e + 1, 1] - q[e, 1]
+        x2, y2 = q[e + 2, 0] - q[e + 1, 0], q[e + 2, 1] - q[e + 1, 1]
+        r1, r2 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2
+        phi = np.arctan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2)
+        if measure == 0:
+            kappa = 2.0 * np.tan(0.5 * phi)
+            dk = 1.0 + 0.25 * kappa * kappa
+            ddk = 0.5 * kappa * dk
+        elif measure == 1:
+            dk, ddk = 1.0, 0.0
+        else:
+            dk, ddk = np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
+        dk_dq[0], dk_dq[1] = -y1 / r1, x1 / r1
+        dk_dq[4], dk_dq[5] = -y2 / r2, x2 / r2
+        dk_dq[2], dk_dq[3] = -dk_dq[0] - dk_dq[4], -dk_dq[1] - dk_dq[5]   # grad phi
+        rate_phi = 0.0
+        for i in range(6):
+            rate_phi += dk_dq[i] * v[e + i // 2, i % 2]
+        c = beta_EI / lv[e]
+        rate = dk * rate_phi                                            # kappa_dot
+        for i in range(6):
+            grad[e, i] = c * rate * dk * dk_dq[i]
+        if jacobians:
+            # H = dk H_phi + ddk grad(phi) grad(phi)^T, H_phi = kron(P1, -A(e1)) + kron(P2, A(e2))
+            a1, b1 = -2.0 * x1 * y1 / (r1 * r1), (x1 * x1 - y1 * y1) / (r1 * r1)
+            a2, b2 = 2.0 * x2 * y2 / (r2 * r2), (y2 * y2 - x2 * x2) / (r2 * r2)
+            for i in range(3):
+                for j in range(3):
+                    p1, p2 = c1[i] * c1[j], c2[i] * c2[j]
+                    a = p1 * a1 + p2 * a2
+                    b = p1 * b1 + p2 * b2
+                    hk[2 * i, 2 * j] = dk * a + ddk * dk_dq[2 * i] * dk_dq[2 * j]
+                    hk[2 * i, 2 * j + 1] = dk * b + ddk * dk_dq[2 * i] * dk_dq[2 * j + 1]
+                    hk[2 * i + 1, 2 * j] = dk * b + ddk * dk_dq[2 * i + 1] * dk_dq[2 * j]
+                    hk[2 * i + 1, 2 * j + 1] = -dk * a + ddk * dk_dq[2 * i + 1] * dk_dq[2 * j + 1]
+            for j in range(6):
+                hv = 0.0
+                for i in range(6):
+                    hv += hk[i, j] * v[e + i // 2, i % 2]
+                for i in range(6):
+                    gi = dk * dk_dq[i]
+                    damp[e, i, j] = c * gi * dk * dk_dq[j]
+                    stiff[e, i, j] = c * (gi * hv + rate * hk[i, j])
 
 
 def _drag_loop(v, c, force, dv):
@@ -243,10 +314,12 @@ if COMPILED:
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
+    _stretch_invariant_loop = numba.njit(cache=True)(_stretch_invariant_loop)
     _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
     _dashpot_loop = numba.njit(cache=True)(_dashpot_loop)
     _closest_loop = numba.njit(cache=True)(_closest_loop)
     _drag_loop = numba.njit(cache=True)(_drag_loop)
+    _bend_dashpot_loop = numba.njit(cache=True)(_bend_dashpot_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -330,6 +403,22 @@ def axial_dashpots(positions, velocities, rest_lengths, beta_EA, jacobians=True)
     _dashpot_loop(np.ascontiguousarray(positions, dtype=float),
                   np.ascontiguousarray(velocities, dtype=float), rest_lengths, float(beta_EA),
                   jacobians, grad, damp, stiff)
+    return (grad, damp, stiff) if jacobians else (grad, None, None)
+
+
+def bending_dashpots(positions, velocities, voronoi_lengths, beta_EI, measure, jacobians=True):
+    """The bending dashpots of :func:`debspring.damping.bending_dashpots`, compiled; None
+    where numba is absent. ``beta_EI`` is beta_R EI in N m^2 s; returns (grad (N-2, 6) in
+    N, damp (N-2, 6, 6) in N s/m or None, stiff (N-2, 6, 6) in N/m or None)."""
+    if not COMPILED:
+        return None
+    nb = len(positions) - 2
+    grad = np.empty((nb, 6))
+    nj = nb if jacobians else 0
+    damp, stiff = np.empty((nj, 6, 6)), np.empty((nj, 6, 6))
+    _bend_dashpot_loop(np.ascontiguousarray(positions, dtype=float),
+                       np.ascontiguousarray(velocities, dtype=float), voronoi_lengths,
+                       float(beta_EI), _MEASURE_CODES[measure], jacobians, grad, damp, stiff)
     return (grad, damp, stiff) if jacobians else (grad, None, None)
 
 

@@ -108,6 +108,7 @@ class ModelConfig:
     integrator: str = "energy-midpoint"
     curvature_measure: str = DEFAULT_CURVATURE
     axial_damping: float = 3e-5
+    bending_damping: float = 3e-5
     landing_integrator: str = "implicit-euler"
 
     def validate(self) -> None:
@@ -115,6 +116,7 @@ class ModelConfig:
         checks.choice("model.integrator", self.integrator, SCENE_INTEGRATORS)
         checks.choice("model.curvature_measure", self.curvature_measure, CURVATURE_MEASURES)
         checks.nonnegative("model.axial_damping", self.axial_damping)
+        checks.nonnegative("model.bending_damping", self.bending_damping)
         checks.choice("model.landing_integrator", self.landing_integrator, SCENE_INTEGRATORS)
 
 

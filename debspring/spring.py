@@ -88,6 +88,11 @@ CONTACT_TOLERANCE = 5e-6
 #: energy along it (:meth:`CardSpring._curvature_term`) before it is halved: 1e-3 of a
 #: card's spring energy (~10 mJ).
 IE_ENERGY_SLACK = 1e-5
+#: Work (J) card-card contacts may do on the cards of a step before it is halved: plastic
+#: impacts and friction only take energy, and what the gap-closing rows put back is of
+#: order 1e-9 J; two cards that meet edge on in the air at 1e-3 s steps can cross deep
+#: into each other within a step, and rows that pull them apart then did +0.37 J.
+CONTACT_ENERGY_SLACK = 1e-6
 #: Passes of the active sets (obstacles and cards) within one step.
 ACTIVE_SET_ITERATIONS = 16
 
@@ -412,12 +417,14 @@ class CardSpring:
         self.stack_offset = scene.deck.stack_offset or self.contact_thickness
         # no halving inside the integrator: the scene halves whole steps itself, so that the
         # energy budget sees every (sub)step it takes
-        self.integrator = make_damped_integrator(scene.model.integrator, scene.model.axial_damping,
-                                                 max_halvings=0)
+        model = scene.model
+        self.integrator = make_damped_integrator(model.integrator, model.axial_damping,
+                                                 max_halvings=0, beta_bend=model.bending_damping)
         self.midpoint = scene.model.integrator == "energy-midpoint"
         # on the ground: implicit Euler (L-stable, see the module docstring)
         self.landing_integrator = make_damped_integrator(
-            scene.model.landing_integrator, scene.model.axial_damping, max_halvings=0)
+            model.landing_integrator, model.axial_damping, max_halvings=0,
+            beta_bend=model.bending_damping)
         self.progress = scene.output.progress if progress is None else progress
         self.frame_callback = frame_callback
         n = scene.model.n_nodes
@@ -628,8 +635,10 @@ class CardSpring:
         for f in system.forces:
             if isinstance(f, ViscousDamping):
                 budget.damping -= work(f.evaluate(t, q, v, m).force)
-        if self.scene.model.axial_damping > 0.0:
-            budget.damping -= work(dashpot_force(self.beam, q, v, self.scene.model.axial_damping))
+        model = self.scene.model
+        if model.axial_damping > 0.0 or model.bending_damping > 0.0:
+            budget.damping -= work(dashpot_force(self.beam, q, v, model.axial_damping,
+                                                 model.bending_damping))
         if trial is None:
             budget.hand += work(reaction)      # the fingers and the roller (no work when held)
         else:
@@ -1246,6 +1255,10 @@ class CardSpring:
             if term < -IE_ENERGY_SLACK and depth < MAX_HALVINGS:
                 raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
                                        time=cards[k].state.t, dt=dt, residual=-term)
+        made = sum(sum(w) for w in self._contact_work(moving, trials, dt).values())
+        if made > CONTACT_ENERGY_SLACK and depth < MAX_HALVINGS:
+            raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
+                                   time=moving[0].state.t, dt=dt, residual=made)
         if deepest > CONTACT_TOLERANCE:
             if depth < MAX_HALVINGS:
                 raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
@@ -1277,12 +1290,25 @@ class CardSpring:
         """Book the card-card contact forces: what they do on each card is energy moved
         between cards (``exchange``), less an equal share of what they dissipate overall
         (``contact``: the plastic normal impacts; ``friction``)."""
+        work = self._contact_work(moving, trials, dt)
+        pool = list(work)
+        budgets = {c.index: c.summary.budget for c in moving}
+        for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
+            lost = -sum(w[part] for w in work.values())
+            for k in pool:
+                b = budgets[k]
+                b.exchange += work[k][part] + lost / len(pool)
+                setattr(b, name, getattr(b, name) + lost / len(pool))
+
+    def _contact_work(self, moving: list[_Card], trials: dict[int, _Trial],
+                      dt: float) -> dict[int, tuple[float, float, float]]:
+        """The work (J) of the card-card forces of a step on each card they acted on: of
+        the normal forces, of friction, and of the plastic reset of its start velocity."""
         start = {c.index: c.state for c in moving}
         # every card that card-card forces acted on in the last solve (the contacts may
         # have changed since, so not by the final components)
         pool = [k for k, tr in trials.items() if np.any(tr.extra[0]) or np.any(tr.extra[1])
                 or tr.card_reset != 0.0]
-        budgets = {c.index: c.summary.budget for c in moving}
         work = {}
         for k in pool:
             tr = trials[k]
@@ -1290,12 +1316,7 @@ class CardSpring:
             en, et = tr.extra
             work[k] = (dt * float(np.einsum("na,na->", en, v)),
                        dt * float(np.einsum("na,na->", et, v)), tr.card_reset)
-        for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
-            lost = -sum(w[part] for w in work.values())
-            for k in pool:
-                b = budgets[k]
-                b.exchange += work[k][part] + lost / len(pool)
-                setattr(b, name, getattr(b, name) + lost / len(pool))
+        return work
 
     def _worst_card_gap(self, cards: list[_Card], latest: dict[int, State], moving) -> float:
         worst = np.inf

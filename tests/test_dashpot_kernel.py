@@ -106,3 +106,103 @@ def test_dashpot_jacobians_match_finite_differences(case, impl):
     fd_q = _element_jacobian_fd(lambda x: fn(beam, x, v, False)[0], q, 1e-5 * l0)
     np.testing.assert_allclose(damp, fd_v, rtol=1e-6, atol=1e-6 * np.max(np.abs(damp)))
     np.testing.assert_allclose(stiff, fd_q, rtol=1e-6, atol=1e-6 * np.max(np.abs(stiff)))
+
+
+# -- bending dashpots ---------------------------------------------------------------------
+
+BEND_CASES = [(name, DiscreteBeam.uniform(Card.poker(), len(q), curvature_measure=m), q, v)
+              for m in ("tangent", "angle", "sine") for name, _, q, v in _configurations(25)]
+BEND_IDS = [f"{c[1].curvature_measure}-{c[0]}" for c in BEND_CASES]
+
+
+def _bend_compiled(beam, q, v, jacobians=True):
+    pytest.importorskip("numba")
+    if not kernels.COMPILED:
+        pytest.skip("compiled kernels disabled (DEBSPRING_KERNELS=numpy)")
+    return kernels.bending_dashpots(q, v, beam._voronoi_interior, BETA * beam.card.EI,
+                                    beam.curvature_measure, jacobians)
+
+
+def _bend_numpy(beam, q, v, jacobians=True):
+    return damping._bending_dashpots_numpy(beam, q, v, BETA, jacobians)
+
+
+def _bend_jacobian_fd(fun, x, step):
+    """Central differences d grad[e] / d (element dofs) (E, 6, 6); element e has nodes
+    e, e+1, e+2."""
+    nb = len(x) - 2
+    jac = np.zeros((nb, 6, 6))
+    for node in range(len(x)):
+        for a in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[node, a] += step
+            xm[node, a] -= step
+            d = (fun(xp) - fun(xm)) / (2.0 * step)
+            for slot in range(3):
+                e = node - slot
+                if 0 <= e < nb:
+                    jac[e, :, 2 * slot + a] = d[e]
+    return jac
+
+
+@pytest.mark.parametrize("case", BEND_CASES, ids=BEND_IDS)
+def test_bending_dashpots_force_is_the_curvature_rate_times_its_gradient(case):
+    # independent of both implementations: kappa_dot and grad(kappa) by central
+    # differences of energies.curvature
+    from debspring.energies import curvature
+    _, beam, q, v = case
+    grad, _, _ = _bend_numpy(beam, q, v, False)
+
+    def kappa(x):
+        e = x[1:] - x[:-1]
+        return curvature(e[:-1], e[1:], beam.curvature_measure)
+
+    h = 1e-7
+    rate = (kappa(q + h * v) - kappa(q - h * v)) / (2 * h)
+    c = BETA * beam.card.EI / beam._voronoi_interior
+    # grad(kappa) for every element at once: perturb all nodes' a-coordinate of slot s
+    for slot in range(3):
+        for a in range(2):
+            fd = np.empty(len(rate))
+            for e in range(len(rate)):
+                xp, xm = q.copy(), q.copy()
+                xp[e + slot, a] += 1e-9
+                xm[e + slot, a] -= 1e-9
+                fd[e] = (kappa(xp)[e] - kappa(xm)[e]) / 2e-9
+            np.testing.assert_allclose(grad[:, 2 * slot + a], c * rate * fd, rtol=1e-5,
+                                       atol=1e-6 * np.abs(grad).max())
+
+
+@pytest.mark.parametrize("case", BEND_CASES, ids=BEND_IDS)
+def test_compiled_bending_dashpots_match_numpy_reference(case):
+    _, beam, q, v = case
+    got, ref = _bend_compiled(beam, q, v), _bend_numpy(beam, q, v)
+    for a, b in zip(got, ref):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-12 * np.max(np.abs(b)))
+    for a, b in zip(damping.bending_dashpots(beam, q, v, BETA), got):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("impl", ["compiled", "numpy"])
+@pytest.mark.parametrize("case", BEND_CASES, ids=BEND_IDS)
+def test_bending_dashpot_jacobians_match_finite_differences(case, impl):
+    _, beam, q, v = case
+    fn = _bend_compiled if impl == "compiled" else _bend_numpy
+    _, damp, stiff = fn(beam, q, v)
+    l0 = float(beam.rest_lengths.min())
+    fd_v = _bend_jacobian_fd(lambda x: fn(beam, q, x, False)[0], v, 1e-3)
+    fd_q = _bend_jacobian_fd(lambda x: fn(beam, x, v, False)[0], q, 1e-5 * l0)
+    np.testing.assert_allclose(damp, fd_v, rtol=1e-6, atol=1e-6 * np.max(np.abs(damp)))
+    np.testing.assert_allclose(stiff, fd_q, rtol=1e-6, atol=1e-6 * np.max(np.abs(stiff)))
+
+
+def test_bending_dashpots_dissipate_and_leave_rigid_motion_alone():
+    _, beam, q, v = BEND_CASES[5]
+    f = damping.dashpot_force(beam, q, v, 0.0, BETA)
+    assert float(np.sum(f * v)) < 0.0
+    # a rigid rotation about a point plus a translation: no curvature rate, no force
+    omega, centre = 37.0, q.mean(axis=0)
+    rigid = np.array([0.3, -1.2]) + omega * np.stack([-(q[:, 1] - centre[1]), q[:, 0] - centre[0]], axis=1)
+    scale = np.abs(damping.dashpot_force(beam, q, v, 0.0, BETA)).max()
+    assert np.abs(damping.dashpot_force(beam, q, rigid, 0.0, BETA)).max() < 1e-10 * scale

@@ -97,3 +97,34 @@ def test_discrete_gradient_conserves_energy_and_matches_its_jacobian():
         fm = midpoint_forces(beam, q0, q1 - dq.reshape(-1, 2), u0, False).gradient
         fd[:, k] = (fp - fm) / (2 * h)
     assert np.max(np.abs(jac - fd)) <= 1e-5 * np.max(np.abs(jac))
+
+
+@pytest.mark.parametrize("kernels_env", ["compiled", "numpy"])
+def test_stretching_discrete_gradient_is_central_and_blind_to_rigid_turns(kernels_env, monkeypatch):
+    # the invariant form (Simo & Tarnow 1992): forces along the mid edges, so they exert
+    # no torque about any point at the midpoint (angular momentum), and a card turned
+    # rigidly over the step gets no stretching force at all, where the chord of its mid
+    # configuration is shorter than the card by (omega h)^2 / 8
+    from debspring import kernels
+    from debspring.discrete_gradient import stretch_discrete_gradient
+    if kernels_env == "numpy":
+        monkeypatch.setattr(kernels, "COMPILED", False)
+    beam = DiscreteBeam.uniform(Card.poker(), N)
+    q0 = _configurations()["random"]
+    q0 = q0 * (beam.length / np.sum(np.linalg.norm(np.diff(q0, axis=0), axis=1)))
+    turn = 0.05
+    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    rng = np.random.default_rng(8)
+    q1 = q0 @ rot.T + rng.normal(scale=1e-5, size=q0.shape)
+    t0 = beam.elements(q0, False)
+    st = midpoint_forces(beam, q0, q1, (t0.stretch_energy, t0.bend_energy), False)
+    fs, _ = stretch_discrete_gradient(beam, q0, q1, False)
+    g = beam.layout.gradient(fs, np.zeros((N - 2, 6))).reshape(-1, 2)
+    mid = 0.5 * (q0 + q1)
+    torque = np.sum(mid[:, 0] * g[:, 1] - mid[:, 1] * g[:, 0])
+    assert abs(torque) <= 1e-12 * np.abs(g).max() * beam.length
+    assert st.gradient @ (q1 - q0).ravel() == pytest.approx(beam.energy(q1) - beam.energy(q0), rel=1e-9)
+    # a rigid turn of a card at its rest lengths
+    flat = beam.straight()
+    fs_rigid, _ = stretch_discrete_gradient(beam, flat, flat @ rot.T, False)
+    assert np.abs(fs_rigid).max() <= 1e-9 * beam.card.EA * turn**2 / 8
