@@ -95,7 +95,9 @@ class ChainLayout:
         idx = self._element_band
         if node_blocks is not None:
             idx = self._all_band
-            vals.append(np.broadcast_to(node_blocks, (self.n_nodes, 2, 2)).ravel())
+            if np.shape(node_blocks) != (self.n_nodes, 2, 2):
+                node_blocks = np.broadcast_to(node_blocks, (self.n_nodes, 2, 2))
+            vals.append(np.ravel(node_blocks))
         ab = np.bincount(idx, np.concatenate(vals), minlength=self._size)
         if diagonal is not None:
             ab[self._diagonal] += diagonal

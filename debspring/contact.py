@@ -437,7 +437,10 @@ class NodeContacts:
 
 def tangent_of(normal: Array) -> Array:
     """The tangent t = (-n_y, n_x) of unit normals (M, 2)."""
-    return np.stack([-normal[:, 1], normal[:, 0]], axis=1)
+    t = np.empty_like(normal)
+    t[:, 0] = -normal[:, 1]
+    t[:, 1] = normal[:, 0]
+    return t
 
 
 @dataclass(frozen=True)

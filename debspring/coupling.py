@@ -135,8 +135,9 @@ class CardContacts:
 
 def _left_normals(chain: Array, segment: Index) -> Array:
     seg = chain[segment + 1] - chain[segment]
-    left = np.stack([-seg[:, 1], seg[:, 0]], axis=1)
-    return left / np.linalg.norm(left, axis=1, keepdims=True)
+    left = np.empty_like(seg)
+    left[:, 0], left[:, 1] = -seg[:, 1], seg[:, 0]
+    return left / np.sqrt(np.einsum("ma,ma->m", left, left))[:, None]
 
 
 def _normals(chain: Array, points: Array, closest: Array, segment: Index, side: Array) -> Array:
@@ -303,8 +304,9 @@ def _row_matrix(contacts: CardContacts, rows: Rows, direction: Array, card: int,
     out[r[on_a], contacts.node[c[on_a]]] += scale * direction[on_a]
     ra, cb = r[on_b], c[on_b]
     w = contacts.weight[cb][:, None]
-    np.add.at(out, (ra, contacts.segment[cb]), -scale * (1.0 - w) * direction[on_b])
-    np.add.at(out, (ra, contacts.segment[cb] + 1), -scale * w * direction[on_b])
+    # one (row, node) pair per row and side: plain indexing adds without collisions
+    out[ra, contacts.segment[cb]] -= scale * (1.0 - w) * direction[on_b]
+    out[ra, contacts.segment[cb] + 1] -= scale * w * direction[on_b]
     return out.reshape(len(c), 2 * n_nodes)
 
 

@@ -839,8 +839,12 @@ class CardSpring:
     @staticmethod
     def _touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:
         """Contacts with a card of ``group`` on either side."""
-        g = np.asarray(sorted(group))
-        return np.isin(links.a, g) | np.isin(links.b, g)
+        members = list(group)
+        if not len(links) or not members:
+            return np.zeros(len(links), bool)
+        inside = np.zeros(max(int(links.a.max()), int(links.b.max()), max(members)) + 1, bool)
+        inside[members] = True
+        return inside[links.a] | inside[links.b]
 
     @staticmethod
     def _impact_on_fixed(links: coupling.CardContacts, kicks: Array, fixed: dict[int, Array],
