@@ -6,6 +6,13 @@ free node, I - n n^T for a node held along the unit normal n, 0 for a fixed node
 modified inverse mass is W_i = S_i / m_i and the constrained velocity components are
 prescribed: (I - S_i) v_i = (I - S_i) z_i. Solving with W in place of M^-1 satisfies
 the constraint exactly inside the Newton solve instead of by a penalty.
+
+A node held along n that slides on a surface with Coulomb friction carries the friction
+force F = C R of its own constraint reaction R, C = mu sigma t n^T (sigma = +-1 the side
+of the tangent t the friction pushes to): the friction is mu times the normal reaction
+the solve itself finds, implicit in the step (Wriggers 2006, "Computational Contact
+Mechanics", sec. 5.2: the slip branch of the return map). The integrators fold C into the
+mass modification (:class:`debspring.integrators.StepProblem`).
 """
 
 from __future__ import annotations
@@ -30,19 +37,45 @@ class Constraints:
         S_i, the allowed directions of each node (-).
     velocity : (N, 2) array
         Prescribed velocity z_i, m/s; only its constrained part (I - S_i) z_i is used.
+    coulomb_nodes, coulomb_blocks : (K,) int and (K, 2, 2) arrays
+        Nodes that slide with Coulomb friction on their one constraint, and C_i = mu sigma
+        t n^T of each (-): the friction force on the node is C_i R_i, R_i its constraint
+        reaction (module docstring). Empty by default.
     """
 
     def __init__(self, n_nodes: int) -> None:
         self.n_nodes = checks.integer_at_least("n_nodes", n_nodes, 1)
         self.projector = np.broadcast_to(np.eye(2), (n_nodes, 2, 2)).copy()
         self.velocity = np.zeros((n_nodes, 2))
+        self.coulomb_nodes = np.zeros(0, np.int64)
+        self.coulomb_blocks = np.zeros((0, 2, 2))
 
     def copy(self) -> "Constraints":
         """An independent copy."""
         c = Constraints(self.n_nodes)
         c.projector[:] = self.projector
         c.velocity[:] = self.velocity
+        c.coulomb_nodes = self.coulomb_nodes.copy()
+        c.coulomb_blocks = self.coulomb_blocks.copy()
         return c
+
+    def slide_with_friction(self, nodes: NDArray[np.int64], normals: Array,
+                            friction: Array) -> "Constraints":
+        """Let ``nodes``, each held along its unit outward ``normals`` (K, 2) already
+        (:meth:`slide`), carry Coulomb friction: ``friction`` (K, 2) is mu sigma t of each
+        node, the friction force per newton of normal reaction (-). Returns self."""
+        idx = self._nodes(nodes)
+        normals, friction = np.asarray(normals, float), np.asarray(friction, float)
+        if normals.shape != (len(idx), 2) or friction.shape != (len(idx), 2):
+            raise ValueError(f"normals and friction must be ({len(idx)}, 2), got "
+                             f"{normals.shape} and {friction.shape}")
+        held = np.einsum("kab,kb->ka", self.projector[idx], normals)
+        if np.abs(held).max(initial=0.0) > 1e-9:
+            raise ValueError("nodes must be held along their normals to slide with friction")
+        self.coulomb_nodes = np.concatenate([self.coulomb_nodes, idx])
+        self.coulomb_blocks = np.concatenate(
+            [self.coulomb_blocks, friction[:, :, None] * normals[:, None, :]])
+        return self
 
     def _nodes(self, nodes: int | Iterable[int]) -> NDArray[np.int64]:
         idx = np.atleast_1d(np.asarray(nodes, dtype=int))

@@ -540,12 +540,19 @@ class ContactSet:
             return (np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
         return np.concatenate(nodes), np.concatenate(dirs), np.concatenate(vals), np.concatenate(kinds)
 
-    def constraints(self, base: Constraints) -> Constraints:
+    def constraints(self, base: Constraints, obstacles: dict[str, Obstacle] | None = None
+                    ) -> Constraints:
         """``base`` (the hand) combined with the contact rows into one mass modification:
         per node the constrained subspace is the span of its rows, z their least-squares
-        solution (rows of the base enter as (I - S) z = (I - S) z_base)."""
+        solution (rows of the base enter as (I - S) z = (I - S) z_base).
+
+        With ``obstacles``, a node sliding on an obstacle with exact Coulomb friction, held
+        by that one row only, carries its friction mu R_n implicitly, R_n the reaction of
+        the solve itself (:meth:`Constraints.slide_with_friction`); :meth:`friction` then
+        leaves it out, and its load is not lagged by a pass."""
         out = base.copy()
         nodes, dirs, vals, _ = self.rows()
+        self._implicit = {}
         if not nodes.size:
             return out
         a = np.eye(2) - base.projector            # constrained subspace of the base
@@ -559,7 +566,28 @@ class ContactSet:
         coeff = np.einsum("mak,ma->mk", vec, b[touched]) / np.where(keep, lam, 1.0) * keep
         out.projector[touched] = np.eye(2) - proj
         out.velocity[touched] = np.einsum("mak,mk->ma", vec, coeff)
+        if obstacles is not None:
+            self._coulomb_rows(out, obstacles, np.bincount(nodes, minlength=self.n_nodes),
+                               base.constrained_nodes)
         return out
+
+    def _coulomb_rows(self, out: Constraints, obstacles: dict[str, Obstacle], rows: Array,
+                      base_held: NDArray[np.int64]) -> None:
+        """Mark the sliding nodes of exact-Coulomb obstacles that one row holds, and give
+        them their friction in ``out``."""
+        alone = rows == 1
+        alone[base_held] = False
+        for key, st in self.states.items():
+            obs = obstacles.get(key)
+            if obs is None or not obs.stick_slip or obs.friction <= 0.0:
+                continue
+            mask = (st.mode == CONTACT) & alone
+            if not mask.any():
+                continue
+            idx = np.flatnonzero(mask)
+            n = st.normal[idx]
+            out.slide_with_friction(idx, n, obs.friction * st.slip[idx, None] * tangent_of(n))
+            self._implicit[key] = mask
 
     def friction(self, obstacles: dict[str, Obstacle],
                  start: Array | None = None) -> dict:
@@ -571,8 +599,12 @@ class ContactSet:
             if obs is None or obs.friction <= 0.0 or not st.active.any():
                 continue
             if obs.stick_slip:
-                # sliding nodes: mu R_n along their slip direction (sticking ones are rows)
+                # sliding nodes: mu R_n along their slip direction (sticking ones are rows;
+                # those that carry it in the solve, see constraints, are left out)
                 sliding = st.mode == CONTACT
+                implicit = getattr(self, "_implicit", {}).get(key)
+                if implicit is not None:
+                    sliding = sliding & ~implicit
                 load = np.where(sliding, obs.friction * np.maximum(st.normal_force, 0.0), 0.0)
                 if sliding.any():
                     out[key] = SlipFriction((load * st.slip)[:, None] * tangent_of(st.normal))
@@ -683,8 +715,9 @@ class ContactSet:
         """Coulomb's law, exactly (Wriggers 2006, sec. 5.2, the return map of the active
         set): a sticking node slips once its tangential reaction |R_t| exceeds mu R_n, along
         R_t; a sliding node sticks once it moves along its friction force (its slip has
-        reversed within the step). The sliding load mu R_n is lagged by one pass, so the
-        passes go on until it settles."""
+        reversed within the step). Where a sliding node's load mu R_n is not in the solve
+        (see :meth:`constraints`) it is lagged by one pass, and the passes go on until it
+        settles."""
         mu = obs.friction
         switches = self._switches.setdefault(key, np.zeros(self.n_nodes, np.int64))
         may = keep & (switches < MAX_SWITCHES)
@@ -697,8 +730,10 @@ class ContactSet:
         st.mode[to_stick] = STICK
         switches[to_slip | to_stick] += 1
         sliding = keep & (st.mode == CONTACT)
-        if sliding.any():
-            old, new = st.normal_force[sliding], np.maximum(rn[sliding], 0.0)
+        implicit = getattr(self, "_implicit", {}).get(key)
+        lagged = sliding if implicit is None else sliding & ~implicit
+        if lagged.any():
+            old, new = st.normal_force[lagged], np.maximum(rn[lagged], 0.0)
             scale = max(float(np.max(new)), 1e-12)
             change = max(change, float(np.max(np.abs(new - old))) / scale)
         return int(to_stick.sum()), int(to_slip.sum()), change

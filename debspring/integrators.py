@@ -193,6 +193,17 @@ class StepProblem:
         v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
         v_hat += constraints.constrained_velocity
         self.v_hat = v_hat
+        # Coulomb friction C R on sliding nodes, R = m (v1 - v_pred) / gh - f their reaction:
+        # S (f + C R) = (S - C) f + C m (v1 - v_pred) / gh, so the rows of those nodes take
+        # S - C in place of S, and the residual the term -C m (v1 - v_pred)
+        self.coulomb = constraints.coulomb_nodes
+        self.c_blocks = constraints.coulomb_blocks * system.masses[self.coulomb, None, None]
+        if len(self.coulomb):
+            at = np.searchsorted(held, self.coulomb)
+            if not np.array_equal(held[np.minimum(at, len(held) - 1)], self.coulomb):
+                raise ValueError("nodes with Coulomb friction must be constrained nodes")
+            self.s_held = self.s_held.copy()
+            self.s_held[at] -= constraints.coulomb_blocks
         self.gh = st.gamma * dt
         self.dof_masses = system.dof_masses
         self.scale = 1.0 / self.dof_masses
@@ -206,7 +217,8 @@ class StepProblem:
         self._last: dict = {}
 
     def project(self, f: Array) -> Array:
-        """S f: a force (N, 2) with its constrained components removed."""
+        """S f: a force (N, 2) with its constrained components removed (with (S - C) f on
+        nodes that slide with Coulomb friction: see __init__)."""
         if not len(self.held):
             return f
         sf = f.copy()
@@ -224,6 +236,9 @@ class StepProblem:
         if self.extra is not None:
             f = f + self.extra
         r = self.system.masses[:, None] * (v1 - self.v_hat) - self.gh * self.project(f)
+        if len(self.coulomb):
+            c = self.coulomb
+            r[c] -= np.einsum("kab,kb->ka", self.c_blocks, v1[c] - st.v_pred[c])
         self._last["x"], self._last["f"] = x, f
         return r.ravel(), elastic, ext
 
@@ -251,6 +266,14 @@ class StepProblem:
         ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
         layout.project_rows(ab, self.held, self.s_held)
         ab[DIAGONAL_ROW] += self.dof_masses
+        if len(self.coulomb):
+            # d/dv1 of -C m (v1 - v_pred): the node's own 2x2 block, ab[D + i - j, j]
+            i = 2 * self.coulomb
+            blocks = self.c_blocks
+            ab[DIAGONAL_ROW, i] -= blocks[:, 0, 0]
+            ab[DIAGONAL_ROW - 1, i + 1] -= blocks[:, 0, 1]
+            ab[DIAGONAL_ROW + 1, i] -= blocks[:, 1, 0]
+            ab[DIAGONAL_ROW, i + 1] -= blocks[:, 1, 1]
         return r, ab
 
     def solve(self, options: NewtonOptions, start: Array | None = None

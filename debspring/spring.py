@@ -756,7 +756,7 @@ class CardSpring:
             weights = {}
             for k in dirty:
                 c, cs = cards[k], sets[k]
-                cons = cs.constraints(c.base)
+                cons = cs.constraints(c.base, obstacles[k])
                 v_start, de_n = impact_reset(c.state.velocities, cs, masses, obstacles[k])
                 starts[k] = v_start
                 weights[k] = cons.weights(masses)
