@@ -235,12 +235,14 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     dist, _, j, t = closest_on_polyline(pts1, chain1)
     near = dist < thickness * 4.0 + np.linalg.norm(pts1 - q0[a], axis=1) + \
         np.max(np.linalg.norm(chain1 - q0[b], axis=1))
+    if not near.any():                 # most pairs of a pile: boxes meet, faces do not
+        return CardContacts.empty()
     taken = existing.node[(existing.a == a) & (existing.b == b)]
     near[taken] = False
-    covered = _covered(a, b, j, len(pts1), existing)
     idx = np.flatnonzero(near)
     if not idx.size:
         return CardContacts.empty()
+    covered = _covered(a, b, j, len(pts1), existing)
     j, t = j[idx], t[idx]
     chain0 = q0[b]
     p0 = (1.0 - t)[:, None] * chain0[j] + t[:, None] * chain0[j + 1]

@@ -921,13 +921,22 @@ class CardSpring:
         """Ordered pairs (a, b) of moving cards, and of a moving card with a ``fixed`` card
         at rest, whose boxes overlap within two contact thicknesses: the nodes of a are
         checked against the face of b, and the other way."""
-        out = []
         idx = [c.index for c in moving]
         others = idx + [k for k in fixed if k not in idx]
-        for x, a in enumerate(idx):
-            for b in others[x + 1:]:
-                if _boxes_meet(positions[a], positions[b], 2.0 * self.contact_thickness):
-                    out += [(a, b), (b, a)]
+        if len(others) < 2:
+            return []
+        # every pair's boxes at once (a Python loop of box tests cost 19 us a pair)
+        q = [positions[k] for k in others]
+        lo = np.array([p.min(axis=0) for p in q])
+        hi = np.array([p.max(axis=0) for p in q])
+        margin = 2.0 * self.contact_thickness
+        meet = np.all((lo[:, None] <= hi[None, :] + margin) & (lo[None, :] <= hi[:, None] + margin),
+                      axis=2)
+        meet[len(idx):] = False                       # pairs start with a moving card
+        rows, cols = np.nonzero(np.triu(meet, 1))
+        out = []
+        for x, y in zip(rows.tolist(), cols.tolist()):
+            out += [(others[x], others[y]), (others[y], others[x])]
         return out
 
     def run(self) -> SpringResult:
