@@ -79,6 +79,12 @@ COVERED_DEPTH = 2e-6
 NODE_TOUCH = 0.1
 #: Relative regularisation of the Schur diagonal for rows without compliance.
 COMPLIANCE = 1e-9
+#: Depth (m) a node must reach inside another card to join it as a contact. Two faces
+#: lying flat on each other rest at the contact distance to round-off, and at a depth of
+#: 1e-12 m their free nodes flickered in and out from pass to pass (new contacts, pulled
+#: at once, let go); 1e-7 m is 1/50 of the depth a step may end with (CONTACT_TOLERANCE
+#: in :mod:`debspring.spring`) and 1/100 of what the scene allows.
+JOIN_DEPTH = 1e-7
 #: Joint Newton iteration cap; past it the step fails and the scene halves it.
 MAX_ITERATIONS = 30
 
@@ -223,7 +229,7 @@ def _mirrored(a: int, b: int, nodes: Index, segment: Index, weight: Array,
 
 
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
-           existing: CardContacts, tolerance: float = 1e-12) -> CardContacts:
+           existing: CardContacts, tolerance: float = JOIN_DEPTH) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
     position q1 lies closer than ``thickness`` (m) to b's face on the side of b where the
     node was at the start (q0), or beyond it, and which are not in contact yet. Both
