@@ -62,7 +62,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from . import newton
+from . import kernels, newton
 from .banded import HALF_BANDWIDTH
 from .contact import CONE_TOLERANCE, closest_on_polyline, tangent_of
 from .integrators import StepProblem
@@ -228,6 +228,34 @@ def _mirrored(a: int, b: int, nodes: Index, segment: Index, weight: Array,
     return close & np.array([(m, i) in theirs for i, m in zip(nodes.tolist(), near.tolist())], bool)
 
 
+def _candidates_numpy(pts1: Array, q0a: Array, chain1: Array, chain0: Array, thickness: float
+                      ) -> tuple[NDArray[np.bool_], Index, Array, Array, Array, Array]:
+    """The nodes of card a that may touch card b in a step, and their contact geometry:
+    ``pts1``, ``q0a`` a's nodes at the end and start of the step, ``chain1``, ``chain0``
+    b's (N, 2), m. Near: closer to b's face at the end than 4 thicknesses plus the node's
+    and b's motion over the step. For those, the closest segment j and parameter t, the
+    side of b the node started on (+-1, by b's start configuration), the normal on that
+    side (past an end of b, the direction from the end: the capsule's rounded edge) and
+    the gap (m) to b's face less ``thickness``; elsewhere side, normal and gap are 0.
+    Compiled in :func:`debspring.kernels.contact_candidates`; this is the reference."""
+    dist, _, j, t = closest_on_polyline(pts1, chain1)
+    near = dist < thickness * 4.0 + np.linalg.norm(pts1 - q0a, axis=1) + \
+        np.max(np.linalg.norm(chain1 - chain0, axis=1))
+    m = len(pts1)
+    side, normal, gap = np.zeros(m), np.zeros((m, 2)), np.zeros(m)
+    idx = np.flatnonzero(near)
+    if idx.size:
+        ji, ti = j[idx], t[idx]
+        p0 = (1.0 - ti)[:, None] * chain0[ji] + ti[:, None] * chain0[ji + 1]
+        s = np.sign(np.einsum("ma,ma->m", q0a[idx] - p0, _left_normals(chain0, ji)))
+        s[s == 0.0] = 1.0
+        p1 = (1.0 - ti)[:, None] * chain1[ji] + ti[:, None] * chain1[ji + 1]
+        side[idx] = s
+        normal[idx] = _normals(chain1, pts1[idx], p1, ji, s)
+        gap[idx] = np.einsum("ma,ma->m", pts1[idx] - p1, normal[idx]) - thickness
+    return near, j, t, side, normal, gap
+
+
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
            existing: CardContacts, tolerance: float = JOIN_DEPTH) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
@@ -236,27 +264,18 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     passes (a on b, b on a) are made: a card's interior nodes as well as its corners can
     meet the other's face; the rows this repeats where two faces lie flat on each other
     are shared through the contact compliance (:func:`joint_solve`)."""
-    pts1 = q1[a]
-    chain1 = q1[b]
-    dist, _, j, t = closest_on_polyline(pts1, chain1)
-    near = dist < thickness * 4.0 + np.linalg.norm(pts1 - q0[a], axis=1) + \
-        np.max(np.linalg.norm(chain1 - q0[b], axis=1))
+    cand = kernels.contact_candidates(q1[a], q0[a], q1[b], q0[b], thickness)
+    if cand is None:
+        cand = _candidates_numpy(q1[a], q0[a], q1[b], q0[b], thickness)
+    near, j, t, side, normal, gap = cand
     if not near.any():                 # most pairs of a pile: boxes meet, faces do not
         return CardContacts.empty()
-    taken = existing.node[(existing.a == a) & (existing.b == b)]
-    near[taken] = False
+    near[existing.node[(existing.a == a) & (existing.b == b)]] = False
     idx = np.flatnonzero(near)
     if not idx.size:
         return CardContacts.empty()
-    covered = _covered(a, b, j, len(pts1), existing)
-    j, t = j[idx], t[idx]
-    chain0 = q0[b]
-    p0 = (1.0 - t)[:, None] * chain0[j] + t[:, None] * chain0[j + 1]
-    side = np.sign(np.einsum("ma,ma->m", q0[a][idx] - p0, _left_normals(chain0, j)))
-    side[side == 0.0] = 1.0
-    p1 = (1.0 - t)[:, None] * chain1[j] + t[:, None] * chain1[j + 1]
-    normal = _normals(chain1, pts1[idx], p1, j, side)
-    gap = np.einsum("ma,ma->m", pts1[idx] - p1, normal) - thickness
+    covered = _covered(a, b, j, len(near), existing)
+    j, t, side, normal, gap = j[idx], t[idx], side[idx], normal[idx], gap[idx]
     # a covered node joins only where it pokes through between the covering nodes, a
     # mirrored one only where the other pass's row does not hold it
     held = covered[idx] | _mirrored(a, b, idx, j, t, existing)

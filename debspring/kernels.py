@@ -269,6 +269,54 @@ def _bend_dashpot_loop(q, v, lv, beta_EI, measure, jacobians, grad, damp, stiff)
                     stiff[e, i, j] = c * (gi * hv + rate * hk[i, j])
 
 
+def _candidates_loop(pts1, q0a, chain1, chain0, thickness, near, segment, weight, side,
+                     normal, gap):
+    """Card-card contact candidates, node by node: the arithmetic of
+    :func:`debspring.coupling._candidates_numpy` (the reference, with the formulas)."""
+    m, k = pts1.shape[0], chain1.shape[0]
+    dist = np.empty(m)
+    point = np.empty((m, 2))
+    _closest_loop(pts1, chain1, dist, point, segment, weight)
+    sweep = 0.0
+    for i in range(k):
+        dx, dy = chain1[i, 0] - chain0[i, 0], chain1[i, 1] - chain0[i, 1]
+        sweep = max(sweep, np.sqrt(dx * dx + dy * dy))
+    for i in range(m):
+        mx, my = pts1[i, 0] - q0a[i, 0], pts1[i, 1] - q0a[i, 1]
+        near[i] = dist[i] < thickness * 4.0 + np.sqrt(mx * mx + my * my) + sweep
+        if not near[i]:
+            continue
+        j, t = segment[i], weight[i]
+        # the side of b's face the node started on, by b's start configuration
+        sx, sy = chain0[j + 1, 0] - chain0[j, 0], chain0[j + 1, 1] - chain0[j, 1]
+        ln = np.sqrt(sx * sx + sy * sy)
+        px = (1.0 - t) * chain0[j, 0] + t * chain0[j + 1, 0]
+        py = (1.0 - t) * chain0[j, 1] + t * chain0[j + 1, 1]
+        s = (q0a[i, 0] - px) * (-sy / ln) + (q0a[i, 1] - py) * (sx / ln)
+        side[i] = -1.0 if s < 0.0 else 1.0
+        # the normal at the end: the segment's, past an end of b the direction from it
+        ex, ey = chain1[j + 1, 0] - chain1[j, 0], chain1[j + 1, 1] - chain1[j, 1]
+        le = np.sqrt(ex * ex + ey * ey)
+        nx, ny = side[i] * (-ey / le), side[i] * (ex / le)
+        # the closest point as (1 - t) a + t b, the reference's rounding
+        cx = (1.0 - t) * chain1[j, 0] + t * chain1[j + 1, 0]
+        cy = (1.0 - t) * chain1[j, 1] + t * chain1[j + 1, 1]
+        rx, ry = pts1[i, 0] - cx, pts1[i, 1] - cy
+        past = False
+        if j == 0:
+            past = (pts1[i, 0] - chain1[0, 0]) * (chain1[1, 0] - chain1[0, 0]) + \
+                (pts1[i, 1] - chain1[0, 1]) * (chain1[1, 1] - chain1[0, 1]) < 0.0
+        if j == k - 2 and not past:
+            past = (pts1[i, 0] - chain1[k - 1, 0]) * (chain1[k - 1, 0] - chain1[k - 2, 0]) + \
+                (pts1[i, 1] - chain1[k - 1, 1]) * (chain1[k - 1, 1] - chain1[k - 2, 1]) > 0.0
+        if past:
+            d = np.sqrt(rx * rx + ry * ry)
+            if d > 1e-12:
+                nx, ny = rx / d, ry / d
+        normal[i, 0], normal[i, 1] = nx, ny
+        gap[i] = rx * nx + ry * ny - thickness
+
+
 def _drag_loop(v, c, force, dv):
     """Node-local quadratic drag and its velocity Jacobian; the formulas are at
     :class:`debspring.spring.QuadraticDrag`, whose NumPy form is the reference."""
@@ -319,6 +367,7 @@ if COMPILED:
     _dashpot_loop = numba.njit(cache=True)(_dashpot_loop)
     _closest_loop = numba.njit(cache=True)(_closest_loop)
     _drag_loop = numba.njit(cache=True)(_drag_loop)
+    _candidates_loop = numba.njit(cache=True)(_candidates_loop)
     _bend_dashpot_loop = numba.njit(cache=True)(_bend_dashpot_loop)
 
 
@@ -420,6 +469,21 @@ def bending_dashpots(positions, velocities, voronoi_lengths, beta_EI, measure, j
                        np.ascontiguousarray(velocities, dtype=float), voronoi_lengths,
                        float(beta_EI), _MEASURE_CODES[measure], jacobians, grad, damp, stiff)
     return (grad, damp, stiff) if jacobians else (grad, None, None)
+
+
+def contact_candidates(pts1, q0a, chain1, chain0, thickness):
+    """:func:`debspring.coupling._candidates_numpy` compiled: (near (M,) bool, segment
+    (M,), weight (M,), side (M,), normal (M, 2), gap (M,) in m), the last three set where
+    near only; None where numba is absent (the NumPy form costs ~150 us a pair of cards, at
+    every pass of a pile of a dozen cards)."""
+    if not COMPILED:
+        return None
+    m = len(pts1)
+    near, side, gap = np.zeros(m, np.bool_), np.zeros(m), np.zeros(m)
+    segment, weight, normal = np.empty(m, np.int64), np.empty(m), np.zeros((m, 2))
+    _candidates_loop(*(np.ascontiguousarray(x, dtype=float) for x in (pts1, q0a, chain1, chain0)),
+                     float(thickness), near, segment, weight, side, normal, gap)
+    return near, segment, weight, side, normal, gap
 
 
 def closest_on_polyline(points, chain):

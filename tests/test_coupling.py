@@ -169,3 +169,30 @@ def test_a_node_to_node_touch_takes_one_row(deep):
     assert second.node.tolist() == ([0] if deep else [])
     # without the first pass's row the second pass finds the touch at any depth
     assert detect(1, 0, q, q, THICK, CardContacts.empty()).node.tolist() == [0]
+
+
+def test_compiled_contact_candidates_match_the_numpy_reference():
+    # two cards crossing at an angle, one end past the other's end (the capsule normal),
+    # nodes on both sides: every output of the compiled loop equals the reference
+    from debspring import kernels
+    from debspring.coupling import _candidates_numpy
+    if not kernels.COMPILED:
+        pytest.skip("compiled kernels disabled")
+    rng = np.random.default_rng(4)
+    x = np.linspace(0.0, 0.09, 25)
+    b0 = np.stack([x, 1e-4 * np.sin(40 * x)], axis=1)
+    b1 = b0 + rng.normal(scale=2e-5, size=b0.shape)
+    xa = np.linspace(0.045, 0.0915, 25)           # the last node 1.5 mm past b's end
+    a0 = np.stack([xa, 0.08 * (xa - 0.088) + 4e-4], axis=1)
+    a1 = a0 + np.array([0.0, -4e-4]) + rng.normal(scale=2e-5, size=a0.shape)
+    got = kernels.contact_candidates(a1, a0, b1, b0, THICK)
+    ref = _candidates_numpy(a1, a0, b1, b0, THICK)
+    assert got[0].any() and not got[0].all()          # some nodes near, some far
+    np.testing.assert_array_equal(got[0], ref[0])
+    np.testing.assert_array_equal(got[1], ref[1])
+    near = ref[0]
+    for g, r in zip(got[2:], ref[2:]):
+        np.testing.assert_allclose(g[near], r[near], rtol=1e-12, atol=1e-15)
+    # past b's end: the normal of the rounded edge, not the segment's
+    past = near & (a1[:, 0] > b1[-1, 0])
+    assert past.any()
