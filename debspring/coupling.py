@@ -530,12 +530,15 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
             return out
         mats = {}
         H = np.zeros((len(sub.contact),) * 2)
+        ca, cb = contacts.a[sub.contact], contacts.b[sub.contact]
         for k in cards:
+            # the card's own rows only: a pile has many rows, each on two cards
+            own = np.flatnonzero((ca == k) | (cb == k))
             n = len(velocities[k])
-            Ak = _row_matrix(contacts, sub, sub.e, k, n)
+            Ak = _row_matrix(contacts, sub.take(own), sub.e[own], k, n)
             WDt = np.einsum("nab,nbr->nar", weights[k], Ak.T.reshape(n, 2, -1)).reshape(2 * n, -1)
-            mats[k] = WDt
-            H += Ak @ WDt
+            mats[k] = (own, WDt)
+            H[np.ix_(own, own)] += Ak @ WDt
         diag = np.diag(H).copy()
         if np.any(diag <= 1e-12 * diag.max(initial=0.0)):
             # neither side can move along this row (the hand or the ground holds both)
@@ -547,7 +550,8 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
         p = np.linalg.solve(H, rhs)
         if np.all(p >= 0.0):
             for k in cards:
-                out[k] = velocities[k] + (mats[k] @ p).reshape(-1, 2)
+                own, WDt = mats[k]
+                out[k] = velocities[k] + (WDt @ p[own]).reshape(-1, 2)
             if impulse is not None:
                 impulse[sub.contact] = p
             return out
