@@ -1268,7 +1268,8 @@ class CardSpring:
             if term < -IE_ENERGY_SLACK and depth < MAX_HALVINGS:
                 raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
                                        time=cards[k].state.t, dt=dt, residual=-term)
-        made = sum(sum(w) for w in self._contact_work(moving, trials, dt).values())
+        work = self._contact_work(moving, trials, dt)
+        made = sum(sum(w) for w in work.values())
         if made > CONTACT_ENERGY_SLACK and depth < MAX_HALVINGS:
             raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
                                    time=moving[0].state.t, dt=dt, residual=made)
@@ -1285,7 +1286,7 @@ class CardSpring:
             self._account(c.summary.budget, systems[c.index], c.state, trial.state, trial.v_start,
                           trial.reaction, dt, hand_forces=hand_forces, trial=trial,
                           midpoint=trial.midpoint, curvature=curvature.get(c.index))
-        self._exchange(moving, trials, links, dt)
+        self._exchange(moving, work)
         for c in moving:
             trial = trials[c.index]
             dv = trial.state.velocities - c.state.velocities
@@ -1298,12 +1299,12 @@ class CardSpring:
         kept = self.links.take(~self._touching(self.links, members)) if len(self.links) else self.links
         self.links = kept.join(links)
 
-    def _exchange(self, moving: list[_Card], trials: dict[int, _Trial],
-                  links: coupling.CardContacts, dt: float) -> None:
-        """Book the card-card contact forces: what they do on each card is energy moved
-        between cards (``exchange``), less an equal share of what they dissipate overall
-        (``contact``: the plastic normal impacts; ``friction``)."""
-        work = self._contact_work(moving, trials, dt)
+    @staticmethod
+    def _exchange(moving: list[_Card], work: dict[int, tuple[float, float, float]]) -> None:
+        """Book the card-card contact forces (their ``work`` on each card, from
+        :meth:`_contact_work`): what they do on each card is energy moved between cards
+        (``exchange``), less an equal share of what they dissipate overall (``contact``:
+        the plastic normal impacts; ``friction``)."""
         pool = list(work)
         budgets = {c.index: c.summary.budget for c in moving}
         for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
