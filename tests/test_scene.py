@@ -65,6 +65,8 @@ def test_replace_rejects_unknown_keys_and_validates():
         Scene().replace(deck={"cards": 3})
     with pytest.raises(ValueError, match="hand.end_to_end_ratio"):
         Scene().replace(hand={"end_to_end_ratio": 1.2})
+    with pytest.raises(ValueError, match="model.bending_damping"):
+        Scene().replace(model={"bending_damping": -1e-5})
 
 
 def test_missing_file_is_reported(tmp_path):
