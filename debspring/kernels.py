@@ -60,6 +60,18 @@ def _stretch_loop(edges, rest, EA, hessian, energy, grad, hess):
             _edge_block(hess, e, hxx, hxy, hxy, hyy)
 
 
+def _measure(phi, measure):
+    """kappa(phi) and its first two derivatives: :func:`debspring.energies.curvature_of_angle`
+    (0: "tangent", 1: "angle", 2: "sine")."""
+    if measure == 0:
+        kappa = 2.0 * np.tan(0.5 * phi)
+        dk = 1.0 + 0.25 * kappa * kappa
+        return kappa, dk, 0.5 * kappa * dk
+    if measure == 1:
+        return phi, 1.0, 0.0
+    return 2.0 * np.sin(0.5 * phi), np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
+
+
 def _bend_loop(edges, lv, EI, natural, measure, hessian, energy, grad, hess):
     c1 = (-1.0, 1.0, 0.0)
     c2 = (0.0, -1.0, 1.0)
@@ -68,14 +80,7 @@ def _bend_loop(edges, lv, EI, natural, measure, hessian, energy, grad, hess):
         x1, y1, x2, y2 = edges[e, 0], edges[e, 1], edges[e + 1, 0], edges[e + 1, 1]
         r1, r2 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2
         phi = np.arctan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2)
-        if measure == 0:
-            kappa = 2.0 * np.tan(0.5 * phi)
-            dk = 1.0 + 0.25 * kappa * kappa
-            ddk = 0.5 * kappa * dk
-        elif measure == 1:
-            kappa, dk, ddk = phi, 1.0, 0.0
-        else:
-            kappa, dk, ddk = 2.0 * np.sin(0.5 * phi), np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
+        kappa, dk, ddk = _measure(phi, measure)
         k = EI / lv[e]
         mismatch = kappa - natural[e]
         energy[e] = 0.5 * k * mismatch * mismatch
@@ -228,14 +233,7 @@ def _bend_dashpot_loop(q, v, lv, beta_EI, measure, jacobians, grad, damp, stiff)
         x2, y2 = q[e + 2, 0] - q[e + 1, 0], q[e + 2, 1] - q[e + 1, 1]
         r1, r2 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2
         phi = np.arctan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2)
-        if measure == 0:
-            kappa = 2.0 * np.tan(0.5 * phi)
-            dk = 1.0 + 0.25 * kappa * kappa
-            ddk = 0.5 * kappa * dk
-        elif measure == 1:
-            dk, ddk = 1.0, 0.0
-        else:
-            dk, ddk = np.cos(0.5 * phi), -0.5 * np.sin(0.5 * phi)
+        _, dk, ddk = _measure(phi, measure)
         dk_dq[0], dk_dq[1] = -y1 / r1, x1 / r1
         dk_dq[4], dk_dq[5] = -y2 / r2, x2 / r2
         dk_dq[2], dk_dq[3] = -dk_dq[0] - dk_dq[4], -dk_dq[1] - dk_dq[5]   # grad phi
@@ -359,6 +357,7 @@ def _closest_loop(points, chain, dist, point, segment, param):
 if COMPILED:
     # the helper first: the loops resolve it as a compiled function
     _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
+    _measure = numba.njit(cache=True, inline="always")(_measure)
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)

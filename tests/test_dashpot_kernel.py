@@ -74,22 +74,22 @@ def test_numpy_path_when_kernels_disabled(monkeypatch):
         np.testing.assert_array_equal(a, b)
 
 
-def _element_jacobian_fd(fun, x, step):
-    """Central differences d grad[e] / d (element dofs of e) (E, 4, 4) of fun(x) (E, 4),
-    x (N, 2); element e's dofs are nodes e, e+1."""
-    ne = len(x) - 1
-    jac = np.empty((ne, 4, 4))
+def _element_jacobian_fd(fun, x, step, k=2):
+    """Central differences d grad[e] / d (element dofs of e) (E, 2k, 2k) of fun(x) (E, 2k),
+    x (N, 2); element e's dofs are nodes e ... e + k - 1."""
+    ne = len(x) - k + 1
+    jac = np.zeros((ne, 2 * k, 2 * k))
     for node in range(len(x)):
         for a in range(2):
             xp, xm = x.copy(), x.copy()
             xp[node, a] += step
             xm[node, a] -= step
             d = (fun(xp) - fun(xm)) / (2.0 * step)
-            # the node is dof (a) of element `node` and dof (2 + a) of element `node - 1`
-            if node < ne:
-                jac[node, :, a] = d[node]
-            if node > 0:
-                jac[node - 1, :, 2 + a] = d[node - 1]
+            # the node is dof (2 slot + a) of element node - slot
+            for slot in range(k):
+                e = node - slot
+                if 0 <= e < ne:
+                    jac[e, :, 2 * slot + a] = d[e]
     return jac
 
 
@@ -125,24 +125,6 @@ def _bend_compiled(beam, q, v, jacobians=True):
 
 def _bend_numpy(beam, q, v, jacobians=True):
     return damping._bending_dashpots_numpy(beam, q, v, BETA, jacobians)
-
-
-def _bend_jacobian_fd(fun, x, step):
-    """Central differences d grad[e] / d (element dofs) (E, 6, 6); element e has nodes
-    e, e+1, e+2."""
-    nb = len(x) - 2
-    jac = np.zeros((nb, 6, 6))
-    for node in range(len(x)):
-        for a in range(2):
-            xp, xm = x.copy(), x.copy()
-            xp[node, a] += step
-            xm[node, a] -= step
-            d = (fun(xp) - fun(xm)) / (2.0 * step)
-            for slot in range(3):
-                e = node - slot
-                if 0 <= e < nb:
-                    jac[e, :, 2 * slot + a] = d[e]
-    return jac
 
 
 @pytest.mark.parametrize("case", BEND_CASES, ids=BEND_IDS)
@@ -191,8 +173,8 @@ def test_bending_dashpot_jacobians_match_finite_differences(case, impl):
     fn = _bend_compiled if impl == "compiled" else _bend_numpy
     _, damp, stiff = fn(beam, q, v)
     l0 = float(beam.rest_lengths.min())
-    fd_v = _bend_jacobian_fd(lambda x: fn(beam, q, x, False)[0], v, 1e-3)
-    fd_q = _bend_jacobian_fd(lambda x: fn(beam, x, v, False)[0], q, 1e-5 * l0)
+    fd_v = _element_jacobian_fd(lambda x: fn(beam, q, x, False)[0], v, 1e-3, k=3)
+    fd_q = _element_jacobian_fd(lambda x: fn(beam, x, v, False)[0], q, 1e-5 * l0, k=3)
     np.testing.assert_allclose(damp, fd_v, rtol=1e-6, atol=1e-6 * np.max(np.abs(damp)))
     np.testing.assert_allclose(stiff, fd_q, rtol=1e-6, atol=1e-6 * np.max(np.abs(stiff)))
 
