@@ -169,9 +169,19 @@ def _inside(chain: Array, points: Array, segment: Index) -> NDArray[np.bool_]:
     return ~(past_start | past_end)
 
 
-def refresh(contacts: CardContacts, positions: dict[int, Array]) -> CardContacts:
+def refresh(contacts: CardContacts, positions: dict[int, Array],
+            thickness: float | None = None) -> CardContacts:
     """Closest points and normals of the persisting contacts at the start of a step
-    (positions by deck index, (N, 2) in m). Multipliers, stick/slip and side are kept."""
+    (positions by deck index, (N, 2) in m). Multipliers and stick/slip are kept.
+
+    The side is kept where the node is within half the ``thickness`` (m) of the other
+    card's mid-line, or past its end: there a node pushed through may sit on the far
+    side. Over the face and further out the node is where the last step's rows put it,
+    on its own side, and the side is taken from where it is: a contact that began at
+    the rounded end of a card (where the side of the end segment's line says nothing)
+    and slid onto its face would otherwise hold the node against the far face, and the
+    rows of the two cards then fight with growing multipliers until the cards cross.
+    None keeps every side."""
     if not len(contacts):
         return contacts
     out = contacts.take(np.arange(len(contacts)))
@@ -179,8 +189,12 @@ def refresh(contacts: CardContacts, positions: dict[int, Array]) -> CardContacts
         m = np.flatnonzero((out.a == a) & (out.b == b))
         pts = positions[a][out.node[m]]
         chain = positions[b]
-        _, closest, j, t = closest_on_polyline(pts, chain)
+        dist, closest, j, t = closest_on_polyline(pts, chain)
         out.segment[m], out.weight[m] = j, t
+        if thickness is not None:
+            clear = (dist > 0.5 * thickness) & _inside(chain, pts, j)
+            now = np.sign(np.einsum("ma,ma->m", pts - closest, _left_normals(chain, j)))
+            out.side[m] = np.where(clear & (now != 0.0), now, out.side[m])
         out.normal[m] = _normals(chain, pts, closest, j, out.side[m])
     out.fresh[:] = False
     out.switches[:] = 0
@@ -603,6 +617,25 @@ def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> t
     tau = tangent_of(n)
     rows_t = Rows(np.arange(m), np.zeros(m, bool), tau, tau)
     return _relative(contacts, rows_n, velocities), _relative(contacts, rows_t, velocities)
+
+
+def crossing(p: Array, q: Array) -> bool:
+    """Whether the mid-lines of two cards, node chains ``p`` and ``q`` (N, 2) in m, cross:
+    a segment of one properly intersects a segment of the other (the signs of the two
+    orientation tests differ on both; de Berg et al. 2008, "Computational Geometry",
+    sec. 2.1). Node-to-segment contact sees nodes only: two segments that pass through
+    each other between their nodes within one step leave every node outside the other
+    card, and the rows that later meet the crossed faces contradict each other."""
+    a0, a1 = p[:-1, None, :], p[1:, None, :]
+    b0, b1 = q[None, :-1, :], q[None, 1:, :]
+
+    def cross(u: Array, v: Array) -> Array:
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    ea, eb = a1 - a0, b1 - b0
+    s = cross(ea, b0 - a0) * cross(ea, b1 - a0)
+    t = cross(eb, a0 - b0) * cross(eb, a1 - b0)
+    return bool(np.any((s < 0.0) & (t < 0.0)))
 
 
 def depth(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:

@@ -84,6 +84,9 @@ THUMB_DEPTH = 5e-3
 CONTACT_COMPLIANCE = 1e-7
 #: Largest depth (m) a card-card contact may end a step with before it is halved.
 CONTACT_TOLERANCE = 5e-6
+#: How much deeper (m) than at its start a card-card contact may end a step that started
+#: deeper than CONTACT_TOLERANCE before the step is halved.
+DEEPER = 1e-6
 #: Energy (J) an implicit Euler step may create through the curvature of the elastic
 #: energy along it (:meth:`CardSpring._curvature_term`) before it is halved: 1e-3 of a
 #: card's spring energy (~10 mJ).
@@ -1250,16 +1253,20 @@ class CardSpring:
             links = self.links
             if len(links):
                 links = links.take(links.involving(idx | set(fixed)) & self._touching(links, idx))
-            links = coupling.refresh(links, q0)
+            links = coupling.refresh(links, q0, self.contact_thickness)
+            start_depth = coupling.depth(links, q0, self.contact_thickness)
             trials, systems, links, impact = self._step_group(moving, frozen, dt, links, fixed)
             woke = self._wake_touched(cards, trials) | self._wake_loaded(cards, links, impact)
             if not woke:
                 break
             members |= woke
+        q1 = {**fixed, **{k: tr.state.positions for k, tr in trials.items()}}
+        self._check_crossing(moving, q0, q1, fixed, dt, depth)
         # the rows hold the gap to first order in the step; a deeper end (cards turning
-        # fast at an impact) halves the step
-        deepest = coupling.depth(links, {**fixed, **{k: tr.state.positions for k, tr in trials.items()}},
-                                 self.contact_thickness)
+        # fast at an impact) halves the step. A contact already that deep at the start
+        # (rows squeezed between others: the depth is the compliance's) ends as deep
+        # after any halving: only a step that deepens it is halved.
+        deepest = coupling.depth(links, q1, self.contact_thickness)
         # implicit Euler's energy identity: a step along which the elastic energy is far
         # from convex (a card turned far in one step) creates energy; halve it
         curvature = {c.index: self._curvature_term(c.state.positions, trials[c.index].state.positions)
@@ -1273,7 +1280,7 @@ class CardSpring:
         if made > CONTACT_ENERGY_SLACK and depth < MAX_HALVINGS:
             raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
                                    time=moving[0].state.t, dt=dt, residual=made)
-        if deepest > CONTACT_TOLERANCE:
+        if deepest > max(CONTACT_TOLERANCE, start_depth + DEEPER):
             if depth < MAX_HALVINGS:
                 raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
                                        time=moving[0].state.t, dt=dt, residual=deepest)
@@ -1298,6 +1305,20 @@ class CardSpring:
         # this cluster's contacts replace its old ones; the other clusters' stay
         kept = self.links.take(~self._touching(self.links, members)) if len(self.links) else self.links
         self.links = kept.join(links)
+
+    def _check_crossing(self, moving: list[_Card], q0: dict[int, Array], q1: dict[int, Array],
+                        fixed: dict[int, Array], dt: float, depth: int) -> None:
+        """Halve a step at whose end the mid-lines of two cards cross and did not at its
+        start (:func:`debspring.coupling.crossing`): a segment passed through the other
+        card between its nodes, where no contact row could see it. At the smallest step
+        the run goes on and the step counts as a deep contact."""
+        for a, b in self._pairs(moving, q1, fixed):
+            if a < b and coupling.crossing(q1[a], q1[b]) and not coupling.crossing(q0[a], q0[b]):
+                if depth < MAX_HALVINGS:
+                    raise ConvergenceError(f"cards {a} and {b} cross", time=self._cards[a].state.t,
+                                           dt=dt, residual=float("inf"))
+                self.stats["deep"] += 1
+                return
 
     @staticmethod
     def _exchange(moving: list[_Card], work: dict[int, tuple[float, float, float]]) -> None:

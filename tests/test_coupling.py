@@ -196,3 +196,50 @@ def test_compiled_contact_candidates_match_the_numpy_reference():
     # past b's end: the normal of the rounded edge, not the segment's
     past = near & (a1[:, 0] > b1[-1, 0])
     assert past.any()
+
+
+def test_crossing_mid_lines_are_found_between_the_nodes():
+    """Two coarse cards in an X: their segments cross between nodes that all lie further
+    than a thickness from the other card, so node-to-segment detection finds nothing;
+    the segment test does. Cards side by side, or meeting at an end point only, do not
+    cross."""
+    from debspring.coupling import crossing
+    x = np.linspace(0.0, 0.04, 5)                  # 10 mm segments
+    a = np.stack([x, np.zeros(5)], axis=1)
+    b = np.stack([x + 0.005, 0.5 * (x - 0.0175)], axis=1)   # through a at 26.6 deg, between nodes
+    assert not len(detect(0, 1, {0: a, 1: b}, {0: a, 1: b}, THICK, CardContacts.empty()))
+    assert not len(detect(1, 0, {0: a, 1: b}, {0: a, 1: b}, THICK, CardContacts.empty()))
+    assert crossing(a, b) and crossing(b, a)
+    assert not crossing(a, a + [0.0, THICK])
+    end_to_end = np.stack([x + 0.04, 0.5 * x], axis=1)    # starts at a's last node
+    assert not crossing(a, end_to_end)
+
+
+def _face_contact(side: float, height: float):
+    """Card 0's node 2 at ``height`` (m) over the middle of card 1's face, its contact
+    entry remembering ``side``."""
+    x = np.linspace(0.0, 0.04, 5)
+    q = {0: np.stack([x + 0.001, np.full(5, height)], axis=1),
+         1: np.stack([x, np.zeros(5)], axis=1)}
+    one = np.ones(1, np.int64)
+    links = CardContacts(0 * one, 2 * one, one, one, np.full(1, 0.5), np.array([[0.0, side]]),
+                         np.full(1, side), np.ones(1, bool), np.ones(1), np.zeros(1), np.zeros(1),
+                         np.zeros(1, bool), np.zeros(1, np.int64))
+    return q, links
+
+
+@pytest.mark.parametrize("remembered", [1.0, -1.0])
+def test_refresh_takes_the_side_a_node_clear_of_the_face_is_on(remembered):
+    """A contact that began past the end of a card (the side of the end segment's line
+    means nothing there) and slid over its face: clear of the mid-line by more than half
+    a thickness, the node's side is where it is, and the normal points to it; pushed
+    within half a thickness of the mid-line (maybe through it) the remembered side
+    stands; without a thickness every side is kept."""
+    from debspring.coupling import refresh
+    q, links = _face_contact(remembered, THICK)
+    out = refresh(links, q, THICK)
+    assert out.side.tolist() == [1.0]
+    np.testing.assert_allclose(out.normal, [[0.0, 1.0]], atol=1e-12)
+    assert refresh(links, q).side.tolist() == [remembered]
+    q, links = _face_contact(remembered, 0.4 * THICK)
+    assert refresh(links, q, THICK).side.tolist() == [remembered]
