@@ -156,8 +156,12 @@ def measure_in_process(n_cards: int, wall_limit: float | None = None) -> dict:
 def _describe(result) -> str:
     """What the scene result says about itself (steps, simulated time), if anything."""
     parts = []
+    times = getattr(result, "times", None)
+    if times is not None and len(times) > 1:
+        parts.append(f"{float(times[-1] - times[0]):.3g} s simulated")
     for attr, fmt in (("steps", "{} steps"), ("simulated_time", "{:.3g} s simulated"),
-                      ("duration", "{:.3g} s simulated")):
+                      ("duration", "{:.3g} s simulated"), ("energy_closure", "closure {:.1e}"),
+                      ("max_card_penetration", "card penetration {:.1e} m")):
         value = getattr(result, attr, None)
         if isinstance(value, (int, float)):
             parts.append(fmt.format(value))

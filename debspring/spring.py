@@ -25,7 +25,10 @@ behind a held card, which the hand and the rest of the deck hold still (so a pus
 not run down the deck; the card directly behind the released one is simulated and pushed
 back), and a card at rest on the floor (or on resting cards) until the load of the moving
 cards on it is more than Coulomb friction under it can hold (:meth:`CardSpring._wake_loaded`),
-which wakes it. A step whose card contact ends deeper than CONTACT_TOLERANCE is halved.
+which wakes it. A step is halved where a card-card contact ends deeper than
+CONTACT_TOLERANCE (or, where it started deeper, deeper than at its start: halving does
+not change a depth that other rows squeeze in) and where the mid-lines of two cards
+end crossed (:func:`debspring.coupling.crossing`).
 
 Energy budget. Per card and step the work of every force is summed with the scheme's own
 quadrature (midpoint: h F(q_mid, v_mid) . v_mid, which is exact for the discrete-gradient
