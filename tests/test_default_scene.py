@@ -38,6 +38,17 @@ def test_no_penetration_of_floor_or_cards(run):
     assert np.min(run.positions[..., 1]) >= floor - 1e-5
 
 
+def test_no_two_cards_cross_in_any_frame(run):
+    """Node-to-segment depth sees nodes only; the mid-lines of two cards must not cross
+    between nodes either (a segment-segment test, independent of the contact rows)."""
+    from debspring.coupling import crossing
+    n = run.positions.shape[1]
+    for frame in run.positions:
+        for i in range(n):
+            for j in range(i + 1, n):
+                assert not crossing(frame[i], frame[j])
+
+
 def test_energy_closes_and_contact_only_dissipates(run):
     assert run.energy_closure < 0.01
     for c in run.cards:
