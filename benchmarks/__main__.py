@@ -1,4 +1,5 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes] [--out DIR]``
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes] [--out DIR]
+[--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
 ``--out`` (default ``benchmark-results``).
@@ -32,6 +33,10 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--only", default=",".join(SECTIONS),
                    help=f"comma-separated subset of {','.join(SECTIONS)}")
     p.add_argument("--out", default="benchmark-results", help="folder for CSV, PNG and JSON")
+    p.add_argument("--deck-timeout", type=float, default=None,
+                   help="wall-clock seconds the 52-card deck may run (default "
+                        "benchmarks.scenes.TIMEOUT_DECK, 1200; it stops at a limit 120 s "
+                        "before and says how far it got)")
     args = p.parse_args(argv)
     args.only = [s.strip() for s in args.only.split(",") if s.strip()]
     bad = [s for s in args.only if s not in SECTIONS]
@@ -69,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
                        pyelastica_cantilever.pyelastica_available())
     if "scenes" in args.only:
         from . import scenes
-        rep.scenes(scenes.run(quick=args.quick))
+        rep.scenes(scenes.run(quick=args.quick,
+                              deck_timeout=args.deck_timeout or scenes.TIMEOUT_DECK))
     rep.finish()
     return 0
 

@@ -175,10 +175,11 @@ def _describe(result) -> str:
     return ", ".join(parts)
 
 
-def run(quick: bool = False, repeats: int = 3) -> list[SceneRow]:
+def run(quick: bool = False, repeats: int = 3, deck_timeout: float = TIMEOUT_DECK) -> list[SceneRow]:
     """The default scene (``repeats`` runs; one in quick mode, capped at 60 s) and the
-    52-card deck (once; skipped in quick mode, and when the default scene did not finish,
-    since 13x as many cards would not either)."""
+    52-card deck (once, killed after ``deck_timeout`` s and stopped at its wall-clock
+    limit a little before; skipped in quick mode, and when the default scene did not
+    finish, since 13x as many cards would not either)."""
     rows = [measure(4, 1 if quick else repeats, timeout=60.0 if quick else None)]
     if not quick:
         if rows[0].wall is None:
@@ -186,7 +187,7 @@ def run(quick: bool = False, repeats: int = 3) -> list[SceneRow]:
                 "skipped: the default scene did not finish"
             rows.append(SceneRow("deck (52 cards)", 52, None, note))
         else:
-            rows.append(measure(52, 1))
+            rows.append(measure(52, 1, timeout=deck_timeout))
     return rows
 
 
