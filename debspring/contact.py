@@ -477,6 +477,9 @@ class ContactSet:
     stick_speed: float = 1e-4
     join_tolerance: float = 1e-12
     states: dict[str, NodeContacts] = field(default_factory=dict)
+    #: per obstacle key, the sliding nodes whose friction the solve carries (set by
+    #: :meth:`constraints`, read by :meth:`friction` and :meth:`_stick_slip`)
+    _implicit: dict[str, NDArray[np.bool_]] = field(default_factory=dict, init=False, repr=False)
 
     def copy(self) -> "ContactSet":
         """An independent copy (without the iteration memory of :meth:`begin_step`)."""
@@ -602,7 +605,7 @@ class ContactSet:
                 # sliding nodes: mu R_n along their slip direction (sticking ones are rows;
                 # those that carry it in the solve, see constraints, are left out)
                 sliding = st.mode == CONTACT
-                implicit = getattr(self, "_implicit", {}).get(key)
+                implicit = self._implicit.get(key)
                 if implicit is not None:
                     sliding = sliding & ~implicit
                 load = np.where(sliding, obs.friction * np.maximum(st.normal_force, 0.0), 0.0)
@@ -730,7 +733,7 @@ class ContactSet:
         st.mode[to_stick] = STICK
         switches[to_slip | to_stick] += 1
         sliding = keep & (st.mode == CONTACT)
-        implicit = getattr(self, "_implicit", {}).get(key)
+        implicit = self._implicit.get(key)
         lagged = sliding if implicit is None else sliding & ~implicit
         if lagged.any():
             old, new = st.normal_force[lagged], np.maximum(rn[lagged], 0.0)

@@ -444,14 +444,19 @@ def axial_dashpots(positions, velocities, rest_lengths, beta_EA, jacobians=True)
     """
     if not COMPILED:
         return None
-    ne = len(positions) - 1
-    grad = np.empty((ne, 4))
-    nj = ne if jacobians else 0
-    damp, stiff = np.empty((nj, 4, 4)), np.empty((nj, 4, 4))
+    grad, damp, stiff = _element_buffers(len(positions) - 1, 4, jacobians)
     _dashpot_loop(np.ascontiguousarray(positions, dtype=float),
                   np.ascontiguousarray(velocities, dtype=float), rest_lengths, float(beta_EA),
                   jacobians, grad, damp, stiff)
     return (grad, damp, stiff) if jacobians else (grad, None, None)
+
+
+def _element_buffers(n_elements: int, size: int, jacobians: bool
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Outputs a compiled element loop fills: gradients (n, size) and, with ``jacobians``,
+    d/dv and d/dq blocks (n, size, size) (empty otherwise)."""
+    nj = n_elements if jacobians else 0
+    return np.empty((n_elements, size)), np.empty((nj, size, size)), np.empty((nj, size, size))
 
 
 def bending_dashpots(positions, velocities, voronoi_lengths, beta_EI, measure, jacobians=True):
@@ -460,10 +465,7 @@ def bending_dashpots(positions, velocities, voronoi_lengths, beta_EI, measure, j
     N, damp (N-2, 6, 6) in N s/m or None, stiff (N-2, 6, 6) in N/m or None)."""
     if not COMPILED:
         return None
-    nb = len(positions) - 2
-    grad = np.empty((nb, 6))
-    nj = nb if jacobians else 0
-    damp, stiff = np.empty((nj, 6, 6)), np.empty((nj, 6, 6))
+    grad, damp, stiff = _element_buffers(len(positions) - 2, 6, jacobians)
     _bend_dashpot_loop(np.ascontiguousarray(positions, dtype=float),
                        np.ascontiguousarray(velocities, dtype=float), voronoi_lengths,
                        float(beta_EI), _MEASURE_CODES[measure], jacobians, grad, damp, stiff)
