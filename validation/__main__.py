@@ -1,7 +1,8 @@
-"""Command line: ``python -m validation report|converge``.
+"""Command line: ``python -m validation report|converge|scene-convergence``.
 
     python -m validation report --out report --level quick
     python -m validation converge --quantity buckle-shape --nodes 11 21 41 81
+    python -m validation scene-convergence default --out scene-conv
 
 BLAS is pinned to one thread unless the environment says otherwise: the matrices are small
 and banded, where threads only add overhead (and noise to the timings of section 5).
@@ -37,7 +38,33 @@ def _parser() -> argparse.ArgumentParser:
     conv.add_argument("--nodes", required=True, nargs="+", type=int, metavar="N")
     conv.add_argument("--out", default="convergence", metavar="DIR",
                       help="directory for the CSV and PNG (default: ./convergence)")
+    scn = sub.add_parser("scene-convergence", help="a card spring scene's card 1 by node count "
+                                                   "and step: orders, Richardson limits, error bars")
+    scn.add_argument("scene", nargs="?", default="default",
+                     help="scene TOML file or built-in name (default: default)")
+    scn.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    scn.add_argument("--level", default="full", choices=("quick", "full"),
+                     help="full: nodes 13-97, steps halved twice, 6 perturbed starts (~1 min for "
+                          "the default scene); quick: nodes 13-49, 2 starts")
+    scn.add_argument("--no-cache", action="store_true",
+                     help="do not store the study in the error-estimate cache")
     return parser
+
+
+def _scene_convergence(args: argparse.Namespace) -> int:
+    from debspring import load_scene
+    from debspring.resolution import save_study
+    from .report import prepare_output
+    from .scene_convergence import format_table, run_scene_convergence, write
+    scene = load_scene(args.scene)
+    out = prepare_output(args.out)
+    sc = run_scene_convergence(scene, args.level, progress=True)
+    print(format_table(sc))
+    for path in write(sc, out):
+        print(f"wrote {path}")
+    if not args.no_cache:
+        print(f"study cached in {save_study(sc.study)}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"report.md: {n_checks - n_failed}/{n_checks} checks pass"
                   + (f"; failed to compute: {', '.join(errors)}" if errors else ""))
             return 0 if n_failed == 0 and not errors else 1
+        if args.command == "scene-convergence":
+            return _scene_convergence(args)
         from .convergence import format_table, run_study, write_study
         out = prepare_output(args.out)
         study = run_study(args.quantity, args.nodes, progress=True)
@@ -62,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         csv_path, png = write_study(study, out)
         print(f"wrote {csv_path} and {png}")
         return 0
-    except (OutputDirectoryError, ValueError) as err:
+    except (OutputDirectoryError, ValueError, FileNotFoundError) as err:
         print(f"python -m validation: error: {err}", file=sys.stderr)
         return 2
 

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import convergence, energy, frequencies, pareto, shapes, stability
+from . import convergence, energy, frequencies, pareto, scene_convergence, shapes, stability
 from .results import LEVELS, Check, Section, format_value, write_csv
 from .tolerances import Tolerances
 
@@ -40,6 +40,8 @@ COMPARISONS: tuple[Comparison, ...] = (
     Comparison("convergence", "4. Convergence by node count", convergence.run),
     Comparison("pareto", "5. Accuracy against speed", pareto.run),
     Comparison("stability", "6. Where methods fail", stability.run),
+    Comparison("scene_convergence", "7. The card spring scene by node count and step",
+               scene_convergence.run),
 )
 
 #: Tables longer than this are linked as CSV with only their first rows shown.
