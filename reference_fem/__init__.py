@@ -6,6 +6,11 @@
 * :mod:`reference_fem.plate`: Kirchhoff plate, conforming BFS and nonconforming Morley.
 * :mod:`reference_fem.elastica`: nonlinear pinned-pinned elastica (angle formulation).
 * :mod:`reference_fem.vtk`: VTK output of all of them.
+* :mod:`reference_fem.strip`: the strip they model, from raw geometry and material numbers.
+
+reference_fem imports nothing of debspring: every stiffness and mass is computed in
+:class:`Strip` from the raw numbers (a ``debspring.Card`` passed in is read for those only),
+so an error in debspring's derived properties cannot cancel in a comparison.
 
 The FEM functions are exported here; the closed-form beam frequencies stay
 ``reference_fem.analytic.beam_frequencies`` (same name as the FEM one).  The attribute
@@ -15,6 +20,7 @@ reach the module's other names with ``from reference_fem.elastica import Elastic
 """
 
 from . import analytic
+from .strip import Strip, as_strip
 from .analytic import (CantileverTip, ElasticaSolution, NavierFrequencies, cantilever_tip,
                        elastica_shape, elastica_solution, euler_buckling_load,
                        plate_buckling_coefficient, plate_navier_frequencies)
@@ -28,7 +34,7 @@ from .vtk import (save_beam_modes, save_elastica, save_elastica_shape, save_plat
                   save_plate_modes)
 
 __all__ = [
-    "analytic", "vtk",
+    "analytic", "vtk", "Strip", "as_strip",
     "CantileverTip", "ElasticaSolution", "NavierFrequencies", "cantilever_tip",
     "elastica_shape", "elastica_solution", "euler_buckling_load",
     "plate_buckling_coefficient", "plate_navier_frequencies",

@@ -16,8 +16,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipj, ellipk, elliprd, elliprf
 
-from debspring import checks
-from debspring.card import Card
+from . import _checks as checks
+from .strip import Strip, as_strip
 
 #: Beam supports understood by :func:`beam_frequencies` and :func:`euler_buckling_load`.
 BEAM_SUPPORTS = ("free", "clamped-free", "pinned")
@@ -60,20 +60,24 @@ class ElasticaSolution:
     mid_deflection_ratio: float
     energy_ratio: float
 
-    def axial_force(self, card: Card) -> float:
+    def axial_force(self, card: Strip) -> float:
         """Compressive end load P, N."""
+        card = as_strip(card)
         return self.load_ratio * math.pi**2 * card.EI / card.length**2
 
-    def mid_deflection(self, card: Card) -> float:
+    def mid_deflection(self, card: Strip) -> float:
         """Mid-span deflection, m."""
+        card = as_strip(card)
         return self.mid_deflection_ratio * card.length
 
-    def chord(self, card: Card) -> float:
+    def chord(self, card: Strip) -> float:
         """End-to-end distance, m."""
+        card = as_strip(card)
         return self.chord_ratio * card.length
 
-    def bending_energy(self, card: Card) -> float:
+    def bending_energy(self, card: Strip) -> float:
         """Bending energy U, J."""
+        card = as_strip(card)
         return self.energy_ratio * card.EI / card.length
 
 
@@ -128,7 +132,7 @@ def incomplete_ellipe(phi: np.ndarray, m: float) -> np.ndarray:
             - m / 3.0 * s**3 * elliprd(c**2, delta, 1.0))
 
 
-def elastica_shape(card_or_length: Union[Card, float], end_ratio: float,
+def elastica_shape(card_or_length: Union[Strip, float], end_ratio: float,
                    s: np.ndarray) -> np.ndarray:
     """Positions of the pinned-pinned elastica at arclengths ``s``.
 
@@ -138,7 +142,7 @@ def elastica_shape(card_or_length: Union[Card, float], end_ratio: float,
 
     Parameters
     ----------
-    card_or_length : Card or float
+    card_or_length : Strip (or an object with its raw attributes) or float
         The card, or the length L in m.
     end_ratio : float
         Chord over length, in (0, 1).
@@ -150,8 +154,8 @@ def elastica_shape(card_or_length: Union[Card, float], end_ratio: float,
     numpy.ndarray
         Positions, shape (len(s), 2), m.
     """
-    length = card_or_length.length if isinstance(card_or_length, Card) else checks.positive(
-        "card_or_length", card_or_length)
+    length = as_strip(card_or_length).length if hasattr(card_or_length, "length") else \
+        checks.positive("card_or_length", card_or_length)
     s = np.asarray(s, dtype=float)
     if np.any(s < -1e-12 * length) or np.any(s > length * (1 + 1e-12)):
         raise ValueError(f"s must lie in [0, L] = [0, {length:g}] m, got values outside")
@@ -254,7 +258,7 @@ def beam_eigenvalues(support: str, count: int) -> np.ndarray:
     return np.array([brentq(f, j * math.pi, (j + 1) * math.pi, **_BRENTQ) for j in brackets])
 
 
-def beam_frequencies(card: Card, support: str, count: int) -> np.ndarray:
+def beam_frequencies(card: Strip, support: str, count: int) -> np.ndarray:
     """Natural frequencies of the card as an Euler-Bernoulli beam, Hz.
 
     omega_n = (beta_n L)^2 sqrt(EI / (rho A L^4)) (Blevins 1979, table 8-1) with
@@ -262,7 +266,7 @@ def beam_frequencies(card: Card, support: str, count: int) -> np.ndarray:
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card.
     support : {"free", "clamped-free", "pinned"}
         Boundary conditions.
@@ -274,17 +278,18 @@ def beam_frequencies(card: Card, support: str, count: int) -> np.ndarray:
     numpy.ndarray
         Frequencies, Hz, shape (count,).
     """
+    card = as_strip(card)
     bl = beam_eigenvalues(support, count)
     omega = bl**2 * math.sqrt(card.EI / (card.linear_density * card.length**4))
     return omega / (2.0 * math.pi)
 
 
-def euler_buckling_load(card: Card, support: str) -> float:
+def euler_buckling_load(card: Strip, support: str) -> float:
     """Euler buckling load of the card as a beam, N (Timoshenko & Gere 1961, 2.1-2.2).
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (uses ``card.EI``).
     support : {"pinned", "clamped-free"}
         pinned-pinned (pi^2 EI / L^2) or a cantilever loaded at its tip (pi^2 EI / (4 L^2)).
@@ -294,6 +299,7 @@ def euler_buckling_load(card: Card, support: str) -> float:
     float
         Critical compressive load, N.
     """
+    card = as_strip(card)
     checks.choice("support", support, ("pinned", "clamped-free"))
     factor = 1.0 if support == "pinned" else 0.25
     return factor * math.pi**2 * card.EI / card.length**2
@@ -317,7 +323,7 @@ class NavierFrequencies:
     orders: np.ndarray
 
 
-def plate_navier_frequencies(card: Card, count: int) -> NavierFrequencies:
+def plate_navier_frequencies(card: Strip, count: int) -> NavierFrequencies:
     """Natural frequencies of the simply supported card as a Kirchhoff plate.
 
     Navier solution (Leissa 1969, *Vibration of Plates*, NASA SP-160, sec. 4.1):
@@ -325,7 +331,7 @@ def plate_navier_frequencies(card: Card, count: int) -> NavierFrequencies:
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (uses ``plate_rigidity``, ``density``, ``thickness``).
     count : int
         Number of modes, >= 1.
@@ -335,6 +341,7 @@ def plate_navier_frequencies(card: Card, count: int) -> NavierFrequencies:
     NavierFrequencies
         Sorted frequencies (Hz) and their (m, n).
     """
+    card = as_strip(card)
     count = checks.integer_at_least("count", count, 1)
     # Any of the first ``count`` modes has m, n <= count, so this grid holds them all.
     m, n = np.meshgrid(np.arange(1, count + 1), np.arange(1, count + 1), indexing="ij")

@@ -21,8 +21,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, BilinearForm, ElementLineHermite, MeshLine
 
-from debspring import checks
-from debspring.card import Card
+from . import _checks as checks
+from .strip import Strip, as_strip
 
 #: Supports understood by the beam functions.
 SUPPORTS = ("free", "clamped-free", "pinned")
@@ -175,12 +175,12 @@ def _check(support: str, n_elements: int, allowed: tuple = SUPPORTS) -> tuple[st
 
 # --------------------------------------------------------------------------- public API
 
-def beam_modes(card: Card, n_elements: int, support: str, count: int) -> BeamModes:
+def beam_modes(card: Strip, n_elements: int, support: str, count: int) -> BeamModes:
     """Natural modes of the card as an Euler-Bernoulli beam (cubic Hermite FEM).
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (``EI``, ``linear_density``, ``length``).
     n_elements : int
         Uniform elements, >= 2.
@@ -194,6 +194,7 @@ def beam_modes(card: Card, n_elements: int, support: str, count: int) -> BeamMod
     BeamModes
         Frequencies (Hz) and nodal mode shapes.
     """
+    card = as_strip(card)
     support, n_elements = _check(support, n_elements)
     count = checks.integer_at_least("count", count, 1)
     nodes = _uniform_nodes(n_elements)
@@ -211,7 +212,7 @@ def beam_modes(card: Card, n_elements: int, support: str, count: int) -> BeamMod
                      shapes=shapes, support=support)
 
 
-def beam_frequencies(card: Card, n_elements: int, support: str, count: int) -> np.ndarray:
+def beam_frequencies(card: Strip, n_elements: int, support: str, count: int) -> np.ndarray:
     """Natural frequencies of the card as an Euler-Bernoulli beam, Hz.
 
     See :func:`beam_modes` for the parameters.
@@ -221,10 +222,11 @@ def beam_frequencies(card: Card, n_elements: int, support: str, count: int) -> n
     numpy.ndarray
         Frequencies, Hz, shape (count,).
     """
+    card = as_strip(card)
     return beam_modes(card, n_elements, support, count).frequencies
 
 
-def beam_buckling_load(card: Card, n_elements: int, support: str) -> float:
+def beam_buckling_load(card: Strip, n_elements: int, support: str) -> float:
     """Linear (Euler) buckling load of the card as a beam, N.
 
     Solves K x = P K_G x with K_G = int w' v' dx (consistent geometric stiffness) as the
@@ -232,7 +234,7 @@ def beam_buckling_load(card: Card, n_elements: int, support: str) -> float:
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (``EI``, ``length``).
     n_elements : int
         Uniform elements, >= 2.
@@ -244,6 +246,7 @@ def beam_buckling_load(card: Card, n_elements: int, support: str) -> float:
     float
         Critical compressive end load, N.
     """
+    card = as_strip(card)
     support, n_elements = _check(support, n_elements, ("pinned", "clamped-free"))
     basis = _basis(_uniform_nodes(n_elements))
     free = basis.complement_dofs(_fixed_dofs(basis, support))
@@ -257,7 +260,7 @@ def beam_buckling_load(card: Card, n_elements: int, support: str) -> float:
     return float(card.EI / card.length**2 / mu)
 
 
-def beam_point_load_deflection(card: Card, n_elements: int, support: str, position: float,
+def beam_point_load_deflection(card: Strip, n_elements: int, support: str, position: float,
                                force: float) -> BeamDeflection:
     """Static deflection of the card as a beam under a transverse point force.
 
@@ -266,7 +269,7 @@ def beam_point_load_deflection(card: Card, n_elements: int, support: str, positi
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (``EI``, ``length``).
     n_elements : int
         Elements, >= 2 (one more node is added at ``position`` if it is not a node).
@@ -282,6 +285,7 @@ def beam_point_load_deflection(card: Card, n_elements: int, support: str, positi
     BeamDeflection
         Nodal deflections, slopes and the deflection under the force.
     """
+    card = as_strip(card)
     support, n_elements = _check(support, n_elements, ("pinned", "clamped-free"))
     length = card.length
     position = checks.finite("position", position)

@@ -27,9 +27,19 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, BilinearForm, ElementLineP2, Functional, LinearForm, MeshLine
 
-from debspring import checks
-from debspring.card import Card
-from debspring.errors import ConvergenceError
+from . import _checks as checks
+from .strip import Strip, as_strip
+
+
+
+class ConvergenceError(RuntimeError):
+    """The elastica's Newton continuation failed (reference_fem's own: it imports nothing of
+    debspring). ``residual``: infinity norm of the last residual (dimensionless)."""
+
+    def __init__(self, message: str, *, residual: float = math.nan) -> None:
+        super().__init__(f"{message} (residual={residual:.3g})")
+        self.residual = residual
+
 
 _START_RATIO = 0.999
 _FIRST_STEP = 0.05
@@ -183,13 +193,13 @@ def _height_at(basis: Basis, theta: np.ndarray, s: float, nodes: np.ndarray,
 
 # --------------------------------------------------------------------------- public API
 
-def elastica(card: Card, end_ratio: float, n_elements: int = 64, *, max_iterations: int = 25,
+def elastica(card: Strip, end_ratio: float, n_elements: int = 64, *, max_iterations: int = 25,
              tolerance: float = 1e-12) -> ElasticaResult:
     """Pinned-pinned elastica of the card with chord ``end_ratio * L``.
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (``EI``, ``length``).
     end_ratio : float
         Chord over length, in (0, 1).
@@ -207,12 +217,11 @@ def elastica(card: Card, end_ratio: float, n_elements: int = 64, *, max_iteratio
 
     Raises
     ------
-    debspring.errors.ConvergenceError
+    reference_fem.elastica.ConvergenceError
         If Newton fails even with the smallest continuation step, or the solution left the
         first (+y) mode.
     """
-    if not isinstance(card, Card):
-        raise ValueError(f"card must be a debspring.card.Card, got {card!r}")
+    card = as_strip(card)
     ratio = checks.in_open_interval("end_ratio", end_ratio, 0.0, 1.0)
     n_elements = checks.integer_at_least("n_elements", n_elements, 2)
     max_iterations = checks.integer_at_least("max_iterations", max_iterations, 1)

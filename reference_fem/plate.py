@@ -35,8 +35,8 @@ from skfem import (Basis, BilinearForm, ElementQuadBFS, ElementTriMorley, Functi
                    MeshQuad, MeshTri)
 from skfem.helpers import ddot, trace
 
-from debspring import checks
-from debspring.card import Card
+from . import _checks as checks
+from .strip import Strip, as_strip
 
 from .beam import EigenSolveError, lowest_modes
 
@@ -144,15 +144,15 @@ def _width_part(w):
 
 # --------------------------------------------------------------------------- helpers
 
-def _check_common(card: Card, n_cells: int, element: str) -> tuple[int, str]:
-    if not isinstance(card, Card):
-        raise ValueError(f"card must be a debspring.card.Card, got {card!r}")
+def _check_common(card: Strip, n_cells: int, element: str) -> tuple[int, str]:
+    as_strip(card)
     n_cells = checks.integer_at_least("n_cells", n_cells, 2)
     return n_cells, checks.choice("element", element, ELEMENTS)
 
 
-def _basis(card: Card, n_cells: int, element: str) -> Basis:
+def _basis(card: Strip, n_cells: int, element: str) -> Basis:
     """Basis on the scaled centred rectangle, n_cells along the length."""
+    card = as_strip(card)
     half_width = 0.5 * card.width / card.length
     n_y = max(1, round(n_cells * card.width / card.length))
     x = np.linspace(-0.5, 0.5, n_cells + 1)
@@ -184,7 +184,8 @@ def _fixed_dofs(basis: Basis, x_edges: tuple[str, str], y_edges: str) -> np.ndar
     return np.unique(np.concatenate(fixed)).astype(int)
 
 
-def _physical_mesh(basis: Basis, card: Card) -> Mesh:
+def _physical_mesh(basis: Basis, card: Strip) -> Mesh:
+    card = as_strip(card)
     half_width = 0.5 * card.width / card.length
     return basis.mesh.translated((0.5, half_width)).scaled(card.length)
 
@@ -244,13 +245,13 @@ def _largest_eigenpair(a: sp.spmatrix, b: sp.spmatrix) -> tuple[float, np.ndarra
 
 # --------------------------------------------------------------------------- public API
 
-def plate_frequencies(card: Card, n_cells: int, support: str, count: int,
+def plate_frequencies(card: Strip, n_cells: int, support: str, count: int,
                       element: str = "conforming") -> PlateModes:
     """Natural frequencies and labelled modes of the card as a Kirchhoff plate.
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card (``length``, ``width``, ``thickness``, ``density``, ``poisson_ratio``,
         ``plate_rigidity``).
     n_cells : int
@@ -275,6 +276,7 @@ def plate_frequencies(card: Card, n_cells: int, support: str, count: int,
     EigenSolveError
         If the mesh cannot supply ``count`` modes.
     """
+    card = as_strip(card)
     n_cells, element = _check_common(card, n_cells, element)
     support = checks.choice("support", support, SUPPORTS)
     count = checks.integer_at_least("count", count, 1)
@@ -297,7 +299,7 @@ def plate_frequencies(card: Card, n_cells: int, support: str, count: int,
                       shapes=_vertex_values(basis, full), support=support, element=element)
 
 
-def plate_buckling(card: Card, n_cells: int, loaded_edges: str = "simply-supported",
+def plate_buckling(card: Strip, n_cells: int, loaded_edges: str = "simply-supported",
                    sides: str = "free", element: str = "conforming") -> PlateBuckling:
     """Linear buckling of the card compressed uniformly on its short edges x = 0, L.
 
@@ -308,7 +310,7 @@ def plate_buckling(card: Card, n_cells: int, loaded_edges: str = "simply-support
 
     Parameters
     ----------
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card.
     n_cells : int
         Cells along the length, >= 2.
@@ -324,6 +326,7 @@ def plate_buckling(card: Card, n_cells: int, loaded_edges: str = "simply-support
     PlateBuckling
         Total critical load (N), load per width (N/m) and mode.
     """
+    card = as_strip(card)
     n_cells, element = _check_common(card, n_cells, element)
     loaded_edges = checks.choice("loaded_edges", loaded_edges, LOADED_EDGES)
     sides = checks.choice("sides", sides, SIDES)
@@ -342,10 +345,11 @@ def plate_buckling(card: Card, n_cells: int, loaded_edges: str = "simply-support
                          shape=_vertex_values(basis, full[:, None])[0])
 
 
-def plate_buckling_load(card: Card, n_cells: int, loaded_edges: str = "simply-supported",
+def plate_buckling_load(card: Strip, n_cells: int, loaded_edges: str = "simply-supported",
                         sides: str = "free", element: str = "conforming") -> float:
     """Total critical compressive load N_cr W of the plate, N.
 
     See :func:`plate_buckling` for the parameters.
     """
+    card = as_strip(card)
     return plate_buckling(card, n_cells, loaded_edges, sides, element).load

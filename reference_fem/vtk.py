@@ -16,8 +16,8 @@ import meshio
 import numpy as np
 from skfem.io.meshio import to_meshio
 
-from debspring import checks
-from debspring.card import Card
+from . import _checks as checks
+from .strip import Strip, as_strip
 
 from .analytic import elastica_shape
 from .beam import BeamModes
@@ -148,7 +148,7 @@ def save_elastica(path: PathType, result: ElasticaResult) -> Path:
                                "bending_energy": result.bending_energy})
 
 
-def save_elastica_shape(path: PathType, card: Card, end_ratio: float,
+def save_elastica_shape(path: PathType, card: Strip, end_ratio: float,
                         n_points: int = 201) -> Path:
     """Write the closed-form elastica (Timoshenko & Gere 1961) as a polyline.
 
@@ -156,7 +156,7 @@ def save_elastica_shape(path: PathType, card: Card, end_ratio: float,
     ----------
     path : str or path-like
         Output file.
-    card : Card
+    card : Strip or any object with its raw attributes (see reference_fem.strip)
         The card.
     end_ratio : float
         Chord over length, in (0, 1).
@@ -168,6 +168,7 @@ def save_elastica_shape(path: PathType, card: Card, end_ratio: float,
     pathlib.Path
         The file written, with point data ``arclength`` (m).
     """
+    card = as_strip(card)
     s = np.linspace(0.0, card.length, checks.integer_at_least("n_points", n_points, 2))
     points = _points3(elastica_shape(card, end_ratio, s))
     mesh = meshio.Mesh(points, _chain(points.shape[0]), point_data={"arclength": s})

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from debspring.card import Card
-from debspring.errors import ConvergenceError
+from reference_fem.elastica import ConvergenceError
 from reference_fem import analytic as A
 from reference_fem.elastica import elastica
 from reference_fem.vtk import save_elastica, save_elastica_shape

@@ -128,7 +128,7 @@ def test_modes_write_vtk(card, tmp_path, element, cell_type):
     (lambda c: P.plate_frequencies(c, 1, "free", 3), r"n_cells.*>= 2.*got 1"),
     (lambda c: P.plate_buckling_load(c, 8, "free", "free"), r"loaded_edges.*'clamped'.*'free'"),
     (lambda c: P.plate_buckling_load(c, 8, "clamped", "clamped"), r"sides.*'free'.*'clamped'"),
-    (lambda c: P.plate_frequencies("card", 8, "free", 3), r"card must be a .*Card"),
+    (lambda c: P.plate_frequencies("card", 8, "free", 3), r"card must be a reference_fem.Strip"),
 ])
 def test_bad_input_names_parameter_value_and_allowed(card, call, match):
     with pytest.raises(ValueError, match=match):
