@@ -133,7 +133,8 @@ def write_csv(path: Path, header: list[str], rows) -> None:
 
 
 def write_outputs(result, out: Path) -> None:
-    """summary.json, energy.csv, cards.csv, phase_one.csv and figure1.png into ``out``."""
+    """summary.json, energy.csv, cards.csv, phase_one.csv, figure1.png and, when ``out``
+    holds the run's frames (cards.pvd), the interactive viewer.html into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_summary(result, out / "summary.json")
@@ -157,6 +158,9 @@ def write_outputs(result, out: Path) -> None:
               ([["constant", t, d] for t, d in zip(p1.uncontrolled_times, p1.uncontrolled_distance)]
                if p1.uncontrolled_times is not None else []))
     plot_phase_one(p1, out / "figure1.png")
+    if len(result.times) and (out / "cards.pvd").is_file():   # the frames FrameWriter wrote
+        from .viewer import build_viewer
+        build_viewer(out)
 
 
 def plot_phase_one(p1, path: Path) -> None:
