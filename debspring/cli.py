@@ -25,6 +25,12 @@ def main(argv: list[str] | None = None) -> int:
     sp.add_argument("--cards", type=int, default=None, help="override deck.n_cards")
     sp.add_argument("--no-render", action="store_true", help="skip the animation")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sp.add_argument("--tolerance", type=float, default=None, metavar="TOL",
+                    help="run at the coarsest node count and steps whose estimated error on card "
+                         "1's ejection speed (relative) and angle (rad) is at most TOL")
+    sp.add_argument("--estimate-error", action="store_true",
+                    help="run the resolution study if none is cached: summary.json gives each "
+                         "card-1 observable its estimated discretisation error")
     from .viewer import cli as view_cli
     view_cli.add_parser(sub)
     args = parser.parse_args(argv)
@@ -42,8 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     start = time.perf_counter()
     try:
-        result = card_spring(scene, out=args.out, progress=not args.no_progress and None,
-                             render=False if args.no_render else None)
+        result = _run_spring(card_spring, scene, args)
     except ValueError as exc:           # an impossible scene, caught before anything ran
         print(f"debspring: error: {exc}", file=sys.stderr)
         return 2
@@ -55,6 +60,34 @@ def main(argv: list[str] | None = None) -> int:
           f"{time.perf_counter() - start:.1f} s; energy closure {100 * result.energy_closure:.3g} %; "
           f"output in {args.out}")
     return 0
+
+
+def _run_spring(card_spring, scene, args: argparse.Namespace):
+    """card_spring with --tolerance and --estimate-error: passed on where card_spring takes
+    them, else chosen here with :mod:`debspring.resolution` and added to summary.json."""
+    import inspect
+    kwargs = dict(out=args.out, progress=not args.no_progress and None,
+                  render=False if args.no_render else None)
+    wanted = dict(tolerance=args.tolerance, estimate_error=args.estimate_error)
+    if set(wanted) <= set(inspect.signature(card_spring).parameters):
+        return card_spring(scene, **kwargs, **wanted)
+    from . import resolution
+    choice = None
+    if args.tolerance is not None:
+        scene, choice = resolution.choose_resolution(scene, args.tolerance, progress=True)
+        print(f"debspring: --tolerance {args.tolerance:g}: n_nodes = {choice['n_nodes']}, "
+              f"release.dt = {choice['release_dt_s']:g} s, flight.dt = {choice['flight_dt_s']:g} s: "
+              f"{choice['why']}")
+    result = card_spring(scene, **kwargs)
+    fields = resolution.summary_fields(choice, resolution.error_estimate(scene, run=args.estimate_error))
+    if fields:
+        import json
+        from pathlib import Path
+        path = Path(args.out) / "summary.json"
+        summary = json.loads(path.read_text(encoding="utf-8"))
+        summary.update(fields)
+        path.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    return result
 
 
 if __name__ == "__main__":  # pragma: no cover
