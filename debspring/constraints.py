@@ -1,7 +1,7 @@
 """Constraints by mass modification (Baraff & Witkin 1998, "Large steps in cloth
 simulation", sec. 5).
 
-Each node carries a 2x2 projector S_i onto the directions it may accelerate in: I for a
+Each node carries a d x d projector S_i (d = 2 for the beam, 3 for the plate) onto the directions it may accelerate in: I for a
 free node, I - n n^T for a node held along the unit normal n, 0 for a fixed node. The
 modified inverse mass is W_i = S_i / m_i and the constrained velocity components are
 prescribed: (I - S_i) v_i = (I - S_i) z_i. Solving with W in place of M^-1 satisfies
@@ -25,34 +25,35 @@ from numpy.typing import ArrayLike, NDArray
 from . import checks
 
 Array = NDArray[np.float64]
-_IDENTITY = np.array([1.0, 0.0, 0.0, 1.0])
 
 
 class Constraints:
-    """Per-node velocity constraints of a chain of ``n_nodes`` nodes.
+    """Per-node velocity constraints of ``n_nodes`` nodes with ``dim`` DOFs each.
 
     Attributes
     ----------
-    projector : (N, 2, 2) array
+    projector : (N, d, d) array
         S_i, the allowed directions of each node (-).
-    velocity : (N, 2) array
+    velocity : (N, d) array
         Prescribed velocity z_i, m/s; only its constrained part (I - S_i) z_i is used.
-    coulomb_nodes, coulomb_blocks : (K,) int and (K, 2, 2) arrays
+    coulomb_nodes, coulomb_blocks : (K,) int and (K, d, d) arrays
         Nodes that slide with Coulomb friction on their one constraint, and C_i = mu sigma
         t n^T of each (-): the friction force on the node is C_i R_i, R_i its constraint
         reaction (module docstring). Empty by default.
     """
 
-    def __init__(self, n_nodes: int) -> None:
+    def __init__(self, n_nodes: int, dim: int = 2) -> None:
         self.n_nodes = checks.integer_at_least("n_nodes", n_nodes, 1)
-        self.projector = np.broadcast_to(np.eye(2), (n_nodes, 2, 2)).copy()
-        self.velocity = np.zeros((n_nodes, 2))
+        self.dim = d = checks.choice("dim", dim, (2, 3))
+        self.projector = np.broadcast_to(np.eye(d), (n_nodes, d, d)).copy()
+        self.velocity = np.zeros((n_nodes, d))
         self.coulomb_nodes = np.zeros(0, np.int64)
-        self.coulomb_blocks = np.zeros((0, 2, 2))
+        self.coulomb_blocks = np.zeros((0, d, d))
+        self._identity = np.eye(d).ravel()
 
     def copy(self) -> "Constraints":
         """An independent copy."""
-        c = Constraints(self.n_nodes)
+        c = Constraints(self.n_nodes, self.dim)
         c.projector[:] = self.projector
         c.velocity[:] = self.velocity
         c.coulomb_nodes = self.coulomb_nodes.copy()
@@ -61,13 +62,13 @@ class Constraints:
 
     def slide_with_friction(self, nodes: NDArray[np.int64], normals: Array,
                             friction: Array) -> "Constraints":
-        """Let ``nodes``, each held along its unit outward ``normals`` (K, 2) already
-        (:meth:`slide`), carry Coulomb friction: ``friction`` (K, 2) is mu sigma t of each
+        """Let ``nodes``, each held along its unit outward ``normals`` (K, d) already
+        (:meth:`slide`), carry Coulomb friction: ``friction`` (K, d) is mu sigma t of each
         node, the friction force per newton of normal reaction (-). Returns self."""
         idx = self._nodes(nodes)
         normals, friction = np.asarray(normals, float), np.asarray(friction, float)
-        if normals.shape != (len(idx), 2) or friction.shape != (len(idx), 2):
-            raise ValueError(f"normals and friction must be ({len(idx)}, 2), got "
+        if normals.shape != (len(idx), self.dim) or friction.shape != (len(idx), self.dim):
+            raise ValueError(f"normals and friction must be ({len(idx)}, {self.dim}), got "
                              f"{normals.shape} and {friction.shape}")
         held = np.einsum("kab,kb->ka", self.projector[idx], normals)
         if np.abs(held).max(initial=0.0) > 1e-9:
@@ -83,7 +84,7 @@ class Constraints:
             raise ValueError(f"nodes must index 0..{self.n_nodes - 1}, got {nodes!r}")
         return idx % self.n_nodes
 
-    def fix(self, nodes: int | Iterable[int], velocity: ArrayLike = (0.0, 0.0)) -> "Constraints":
+    def fix(self, nodes: int | Iterable[int], velocity: ArrayLike = 0.0) -> "Constraints":
         """Prescribe the whole velocity of ``nodes`` (m/s); returns self for chaining."""
         idx = self._nodes(nodes)
         self.projector[idx] = 0.0
@@ -93,22 +94,37 @@ class Constraints:
     def slide(self, nodes: int | Iterable[int], normal: ArrayLike,
               normal_velocity: float | ArrayLike = 0.0) -> "Constraints":
         """Prescribe the velocity of ``nodes`` along the unit ``normal`` (m/s); free along
-        the tangent. ``normal`` is one 2-vector or one per node."""
+        the tangent plane (along the line for d = 3 with :meth:`slide_along`).
+        ``normal`` is one d-vector or one per node."""
         idx = self._nodes(nodes)
-        n = np.broadcast_to(np.asarray(normal, float), (len(idx), 2))
+        n = np.broadcast_to(np.asarray(normal, float), (len(idx), self.dim))
         norm = np.linalg.norm(n, axis=1)
         if np.any(norm <= 0) or not np.all(np.isfinite(norm)):
-            raise ValueError(f"normal must be a nonzero finite 2-vector, got {normal!r}")
+            raise ValueError(f"normal must be a nonzero finite {self.dim}-vector, got {normal!r}")
         n = n / norm[:, None]
-        self.projector[idx] = np.eye(2) - n[:, :, None] * n[:, None, :]
+        self.projector[idx] = np.eye(self.dim) - n[:, :, None] * n[:, None, :]
         vn = np.broadcast_to(np.asarray(normal_velocity, float), (len(idx),))
         self.velocity[idx] = vn[:, None] * n
+        return self
+
+    def slide_along(self, nodes: int | Iterable[int], direction: ArrayLike) -> "Constraints":
+        """Hold ``nodes`` (d = 3) at rest except along the unit ``direction``: S_i = t t^T,
+        sliding on a line. ``direction`` is one 3-vector or one per node; returns self."""
+        idx = self._nodes(nodes)
+        t = np.broadcast_to(np.asarray(direction, float), (len(idx), self.dim))
+        norm = np.linalg.norm(t, axis=1)
+        if np.any(norm <= 0) or not np.all(np.isfinite(norm)):
+            raise ValueError(f"direction must be a nonzero finite {self.dim}-vector, "
+                             f"got {direction!r}")
+        t = t / norm[:, None]
+        self.projector[idx] = t[:, :, None] * t[:, None, :]
+        self.velocity[idx] = 0.0
         return self
 
     def release(self, nodes: int | Iterable[int]) -> "Constraints":
         """Free ``nodes`` again; returns self."""
         idx = self._nodes(nodes)
-        self.projector[idx] = np.eye(2)
+        self.projector[idx] = np.eye(self.dim)
         self.velocity[idx] = 0.0
         return self
 
@@ -120,8 +136,9 @@ class Constraints:
     @property
     def constrained_nodes(self) -> NDArray[np.int64]:
         """Indices of the nodes whose projector is not the identity."""
-        return np.flatnonzero((self.projector.reshape(-1, 4) != _IDENTITY).any(axis=1))
+        return np.flatnonzero((self.projector.reshape(-1, self.dim**2) != self._identity)
+                              .any(axis=1))
 
     def weights(self, masses: Array) -> Array:
-        """Modified inverse masses W_i = S_i / m_i, (N, 2, 2) in 1/kg."""
+        """Modified inverse masses W_i = S_i / m_i, (N, d, d) in 1/kg."""
         return self.projector / masses[:, None, None]

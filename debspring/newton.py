@@ -6,6 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from . import banded, checks
@@ -35,7 +37,9 @@ class NewtonOptions:
         Safeguard full Newton steps with a watchdog and an Armijo backtracking search on
         1/2 |r|^2 (Nocedal & Wright 2006, sec. 3.1, 11.2, 15.6). Off: full steps only.
     linear_solver : {"banded", "dense"}
-        ``"dense"`` is the O(N^3) approach kept for benchmarks.
+        How a Jacobian in band storage is solved; ``"dense"`` is the O(N^3) approach
+        kept for benchmarks. A ``scipy.sparse`` Jacobian (the plate's) is always solved
+        by sparse LU.
     """
 
     rtol: float = 1e-9
@@ -68,8 +72,8 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
     Parameters
     ----------
     system : callable
-        x -> (r, J) with J in gbsv storage (see :mod:`debspring.banded`); J may be
-        factorised in place.
+        x -> (r, J) with J in gbsv storage (see :mod:`debspring.banded`), which may be
+        factorised in place, or a ``scipy.sparse`` matrix.
     residual : callable
         x -> r, cheaper (no Jacobian); used only when the line search backtracks.
     x0 : array
@@ -107,7 +111,7 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
             return NewtonResult(x, it - 1, norm, False)
         if norm <= tol:
             return NewtonResult(x, it - 1, norm, True)
-        dx = banded.solve(jac, -r, options.linear_solver)
+        dx = linear_solve(jac, -r, options.linear_solver)
         if not np.all(np.isfinite(dx)):
             return NewtonResult(x, it, float("nan"), False)
         if best is None or merit < best[1]:
@@ -127,6 +131,18 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
         if norm <= 100.0 * tol and (_norm(dx) <= step_tol or norm > STAGNATION * previous):
             return NewtonResult(x, it, norm, True)
     return NewtonResult(x, options.max_iterations, norm, norm <= tol)
+
+
+def linear_solve(jac, rhs: Array, method: str = "banded") -> Array:
+    """J x = rhs for J in gbsv storage (:func:`debspring.banded.solve`) or a
+    ``scipy.sparse`` matrix (SuperLU with a COLAMD ordering; Li 2005, ACM TOMS 31);
+    a singular sparse J gives NaNs, which the solver reports."""
+    if not sp.issparse(jac):
+        return banded.solve(jac, rhs, method)
+    try:
+        return spla.splu(sp.csc_matrix(jac)).solve(rhs)
+    except RuntimeError:  # "Factor is exactly singular"
+        return np.full_like(rhs, np.nan)
 
 
 def _norm(r: Array) -> float:
