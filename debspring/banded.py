@@ -103,6 +103,26 @@ class ChainLayout:
             ab[self._diagonal] += diagonal
         return ab.reshape(self.shape)
 
+    def step_matrix(self, c: float, elastic, blocks: Array | None, held: NDArray[np.int64],
+                    s_held: Array, dof_masses: Array, coulomb: NDArray[np.int64],
+                    c_blocks: Array) -> Array:
+        """The Jacobian M + S (c K + blocks) - C M of an implicit step in gbsv storage
+        (:class:`debspring.integrators.StepProblem`): ``c`` = gh beta h (s^2) weights the
+        element Hessians of ``elastic``, ``blocks`` (N, 2, 2) are the external forces'
+        -gh (beta h dF/dq + theta dF/dv) (kg), ``s_held`` the projectors of the ``held``
+        nodes, ``c_blocks`` the C m blocks (kg) of nodes sliding with Coulomb friction."""
+        ab = self.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
+        self.project_rows(ab, held, s_held)
+        ab[DIAGONAL_ROW] += dof_masses
+        if len(coulomb):
+            # d/dv1 of -C m (v1 - v_pred): the node's own 2x2 block, ab[D + i - j, j]
+            i = 2 * coulomb
+            ab[DIAGONAL_ROW, i] -= c_blocks[:, 0, 0]
+            ab[DIAGONAL_ROW - 1, i + 1] -= c_blocks[:, 0, 1]
+            ab[DIAGONAL_ROW + 1, i] -= c_blocks[:, 1, 0]
+            ab[DIAGONAL_ROW, i + 1] -= c_blocks[:, 1, 1]
+        return ab
+
     def project_rows(self, ab: Array, nodes: NDArray[np.int64], blocks: Array) -> None:
         """Replace the two rows of each node in ``nodes`` by ``blocks[k] @ rows`` in place.
 

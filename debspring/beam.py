@@ -7,7 +7,9 @@ discrete elastic rods (Bergou et al. 2008, sec. 4).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -76,6 +78,8 @@ class DiscreteBeam:
     natural_curvature: Array
     curvature_measure: str = energies.DEFAULT_CURVATURE
     layout: ChainLayout = field(init=False, repr=False)
+    #: DOFs per node (the plate model has 3).
+    dim: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
         n = len(self.rest_lengths) + 1
@@ -134,6 +138,19 @@ class DiscreteBeam:
     def masses(self) -> Array:
         """Lumped node masses rho A l_voronoi, kg."""
         return self.card.linear_density * self.voronoi_lengths
+
+    @property
+    def round_off_force(self) -> float:
+        """Round-off floor of the stiff axial force, N: 64 eps EA L / l_min."""
+        return 64.0 * np.finfo(float).eps * self.card.EA * self.length / self.rest_lengths.min()
+
+    def discrete_gradient(self, q0: Array) -> Callable[[Array, bool], ElasticState]:
+        """The energy-conserving forces from ``q0`` (N, 2): a function (q1, hessian) ->
+        ElasticState (:func:`debspring.discrete_gradient.midpoint_forces`)."""
+        from .discrete_gradient import midpoint_forces  # that module builds on this one
+        terms0 = self.elements(q0, False)
+        u0 = (terms0.stretch_energy, terms0.bend_energy)
+        return lambda q1, hessian: midpoint_forces(self, q0, q1, u0, hessian)
 
     def straight(self, origin: ArrayLike = (0.0, 0.0), angle: float = 0.0) -> Array:
         """Node positions (N, 2) of the straight card from ``origin`` at ``angle`` (rad), m."""

@@ -63,7 +63,8 @@ class ViscousDamping:
 
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
         c = self.rate * masses
-        return NodeForce(-c[:, None] * velocities, None, -c[:, None, None] * np.eye(2))
+        return NodeForce(-c[:, None] * velocities, None,
+                         -c[:, None, None] * np.eye(velocities.shape[1]))
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,10 @@ with q_eval = q_base + beta h v1 and v_eval = v_base + theta v1:
 * explicit velocity Verlet (symplectic, stable only for h < 2/omega_max; Hairer, Lubich
   & Wanner 2006, I.1.4), kept to show where explicit integration fails.
 
-The Jacobian I + gamma h W (beta h K - theta dF/dv) is assembled in band storage, so a
-Newton iteration costs O(N).
+The Jacobian I + gamma h W (beta h K - theta dF/dv) is assembled by the model's layout:
+in band storage for the beam, so a Newton iteration costs O(N), and as a sparse matrix
+for the plate (:mod:`debspring.plate`), whose nodes have 3 DOFs; the schemes are the
+same for both.
 """
 
 from __future__ import annotations
@@ -34,9 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import checks, newton
-from .banded import DIAGONAL_ROW
 from .constraints import Constraints
-from .discrete_gradient import midpoint_forces
 from .errors import ConvergenceError
 from .newton import NewtonOptions
 from .system import State, System
@@ -50,7 +50,7 @@ INTEGRATORS = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2",
 
 @dataclass(frozen=True)
 class StepResult:
-    """A completed step: the new ``state``, the constraint ``reaction`` on each node (N, 2)
+    """A completed step: the new ``state``, the constraint ``reaction`` on each node (N, d)
     in N (what the constraints push with; zero on free nodes up to the Newton tolerance),
     and the ``newton_iterations`` it took (summed over halved sub-steps)."""
 
@@ -105,14 +105,14 @@ class Integrator(ABC):
         """
         dt = checks.positive("dt", dt)
         if constraints is None:
-            constraints = self._free(system.beam.n_nodes)
+            constraints = self._free(system.beam.n_nodes, system.beam.dim)
         return self._advance(system, state, dt, constraints, 0)
 
-    def _free(self, n_nodes: int) -> Constraints:
+    def _free(self, n_nodes: int, dim: int) -> Constraints:
         """An unconstrained set for ``n_nodes`` (cached: it is read, never written, here)."""
         cached = getattr(self, "_free_constraints", None)
-        if cached is None or cached.n_nodes != n_nodes:
-            cached = Constraints(n_nodes)
+        if cached is None or cached.n_nodes != n_nodes or cached.dim != dim:
+            cached = Constraints(n_nodes, dim)
             self._free_constraints = cached
         return cached
 
@@ -174,18 +174,19 @@ class _Implicit(Integrator):
 
 
 class StepProblem:
-    """Newton's problem for the end-of-step velocity v1 of one beam (module docstring).
+    """Newton's problem for the end-of-step velocity v1 of one model (module docstring).
 
     The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1 is multiplied through by
     M: the same roots and Newton steps, but the mass modification touches only the rows of
     constrained nodes, and the Jacobian M + gh S (beta h K - dF) is assembled without
-    weighting every element. ``extra`` (N, 2), N, is a force added to F that does not depend
+    weighting every element. ``extra`` (N, d), N, is a force added to F that does not depend
     on v1 (the contact forces of a joint solve, :mod:`debspring.coupling`).
     """
 
     def __init__(self, system: System, state: State, dt: float, constraints: Constraints,
                  st: Stencil, elastic_forces, round_off_floor, rtol: float) -> None:
         self.system, self.state, self.dt, self.stencil = system, state, dt, st
+        self.dim = st.v_pred.shape[1]
         self.constraints = constraints
         self.held = held = constraints.constrained_nodes
         self.s_held = constraints.projector[held]
@@ -217,7 +218,7 @@ class StepProblem:
         self._last: dict = {}
 
     def project(self, f: Array) -> Array:
-        """S f: a force (N, 2) with its constrained components removed (with (S - C) f on
+        """S f: a force (N, d) with its constrained components removed (with (S - C) f on
         nodes that slide with Coulomb friction: see __init__)."""
         if not len(self.held):
             return f
@@ -228,11 +229,11 @@ class StepProblem:
     def forces(self, x: Array, hessian: bool):
         """(r, elastic state, external force) at x = v1.ravel()."""
         st, dt = self.stencil, self.dt
-        v1 = x.reshape(-1, 2)
+        v1 = x.reshape(-1, self.dim)
         q = st.q_base + st.beta * dt * v1
         elastic = self._elastic_at(q, v1, hessian)
         ext = self.system.external(st.t_eval, q, st.v_base + st.theta * v1)
-        f = ext.force - elastic.gradient.reshape(-1, 2)
+        f = ext.force - elastic.gradient.reshape(-1, self.dim)
         if self.extra is not None:
             f = f + self.extra
         r = self.system.masses[:, None] * (v1 - self.v_hat) - self.gh * self.project(f)
@@ -253,7 +254,7 @@ class StepProblem:
         return self.forces(x, False)[0]
 
     def linearise(self, x: Array) -> tuple[Array, Array]:
-        """(r, J) at x, J in gbsv storage."""
+        """(r, J) at x, J in the model layout's form (gbsv storage for the beam)."""
         st, dt = self.stencil, self.dt
         r, elastic, ext = self.forces(x, True)
         c = self.gh * st.beta * dt
@@ -262,18 +263,8 @@ class StepProblem:
             dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
             dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
             blocks = -self.gh * (dfx + dfv)
-        layout = self.system.beam.layout
-        ab = layout.hessian(c * elastic.stretch_hess, c * elastic.bend_hess, blocks)
-        layout.project_rows(ab, self.held, self.s_held)
-        ab[DIAGONAL_ROW] += self.dof_masses
-        if len(self.coulomb):
-            # d/dv1 of -C m (v1 - v_pred): the node's own 2x2 block, ab[D + i - j, j]
-            i = 2 * self.coulomb
-            blocks = self.c_blocks
-            ab[DIAGONAL_ROW, i] -= blocks[:, 0, 0]
-            ab[DIAGONAL_ROW - 1, i + 1] -= blocks[:, 0, 1]
-            ab[DIAGONAL_ROW + 1, i] -= blocks[:, 1, 0]
-            ab[DIAGONAL_ROW, i + 1] -= blocks[:, 1, 1]
+        ab = self.system.beam.layout.step_matrix(c, elastic, blocks, self.held, self.s_held,
+                                                 self.dof_masses, self.coulomb, self.c_blocks)
         return r, ab
 
     def solve(self, options: NewtonOptions, start: Array | None = None
@@ -291,14 +282,14 @@ class StepProblem:
         return self.finish(res.x, res.iterations), res.residual
 
     def end_positions(self, v1: Array) -> Array:
-        """q1 (N, 2), m, of an end-of-step velocity v1 (N, 2), m/s."""
+        """q1 (N, d), m, of an end-of-step velocity v1 (N, d), m/s."""
         return self.stencil.q_end_base + self.stencil.beta_end * self.dt * v1
 
     def finish(self, x: Array, iterations: int) -> StepResult:
         """The step at the solution x. ``reaction`` is the force of the mass modification
         alone; ``extra`` is not part of it."""
         st = self.stencil
-        v1 = x.reshape(-1, 2)
+        v1 = x.reshape(-1, self.dim)
         if self._last.get("x") is not x:  # the forces at the solution, unless just computed
             self.forces(x, False)
         reaction = self.system.masses[:, None] * (v1 - st.v_pred) / self.gh - self._last["f"]
@@ -335,13 +326,11 @@ class EnergyMidpoint(ImplicitMidpoint):
     name = "energy-midpoint"
 
     def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
-        q0 = state.positions
-        terms0 = beam.elements(q0, False)
-        u0 = (terms0.stretch_energy, terms0.bend_energy)
+        discrete_gradient = beam.discrete_gradient(state.positions)
 
         def at(q_eval: Array, v1: Array, hessian: bool):
             q1 = st.q_end_base + st.beta_end * dt * v1
-            return midpoint_forces(beam, q0, q1, u0, hessian)
+            return discrete_gradient(q1, hessian)
 
         return at
 
@@ -381,7 +370,7 @@ class Verlet(Integrator):
 
         def force(t: float, q: Array, v: Array) -> Array:
             ext = system.external(t, q, v)
-            return ext.force - system.beam.evaluate(q, False).gradient.reshape(-1, 2)
+            return ext.force - system.beam.evaluate(q, False).gradient.reshape(q.shape)
 
         f0 = force(state.t, q0, v0)
         v_half = np.einsum("nab,nb->na", s, v0 + 0.5 * dt * np.einsum("nab,nb->na", w, f0)) + z

@@ -1,4 +1,5 @@
-"""A beam with its external forces: what an integrator advances."""
+"""A model (the beam, or the plate of :mod:`debspring.plate`) with its external forces:
+what an integrator advances."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class State:
-    """Positions (N, 2) in m and velocities (N, 2) in m/s at time ``t`` (s).
+    """Positions (N, d) in m and velocities (N, d) in m/s at time ``t`` (s), d = 2 for
+    the beam, 3 for the plate.
 
     ``previous`` holds (positions, velocities, dt) of the step before, for multistep
     schemes (BDF2); None at a start or after the step size changed.
@@ -30,7 +32,12 @@ class State:
 
 @dataclass(frozen=True, eq=False)
 class System:
-    """The discrete beam plus external node forces (gravity, damping, loads, contact)."""
+    """A model plus external node forces (gravity, damping, loads, contact).
+
+    ``beam`` is the model: a :class:`~debspring.beam.DiscreteBeam` or anything with its
+    ``dim``, ``masses``, ``round_off_force``, ``evaluate``, ``energy``,
+    ``discrete_gradient`` and a ``layout.step_matrix`` (:class:`debspring.plate.PlateModel`).
+    """
 
     beam: DiscreteBeam
     forces: Sequence[Force] = field(default_factory=tuple)
@@ -42,27 +49,26 @@ class System:
 
     @property
     def dof_masses(self) -> Array:
-        """Node masses repeated per DOF (2N,), kg."""
+        """Node masses repeated per DOF (dN,), kg."""
         return self._dof_masses
 
     @property
     def axial_round_off(self) -> float:
-        """Round-off floor of the stiff axial force, N: 64 eps EA L / l_min."""
+        """Round-off floor of the stiff axial force, N: the model's ``round_off_force``
+        (64 eps EA L / l_min for the beam)."""
         return self._axial_round_off
 
     def __post_init__(self) -> None:
         masses = self.beam.masses
         object.__setattr__(self, "_masses", masses)
-        object.__setattr__(self, "_dof_masses", np.repeat(masses, 2))
-        object.__setattr__(self, "_axial_round_off", 64.0 * np.finfo(float).eps * self.beam.card.EA
-                           * self.beam.length / self.beam.rest_lengths.min())
+        object.__setattr__(self, "_dof_masses", np.repeat(masses, self.beam.dim))
+        object.__setattr__(self, "_axial_round_off", self.beam.round_off_force)
 
     def external(self, t: float, q: Array, v: Array) -> NodeForce:
         """Sum of the external forces and their Jacobian blocks at (t, q, v)."""
-        n = len(q)
         if not self.forces:
-            return NodeForce(np.zeros((n, 2)))
-        force = np.zeros((n, 2))
+            return NodeForce(np.zeros(q.shape))
+        force = np.zeros(q.shape)
         dq = dv = None
         for f in self.forces:
             nf = f.evaluate(t, q, v, self._masses)
