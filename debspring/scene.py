@@ -282,14 +282,17 @@ class FlightConfig:
 
 @dataclass(frozen=True)
 class OutputConfig:
-    """[output] frame_interval (s, 1/60): time between VTK frames (and animation frames);
+    """[output] frame_interval (s, 1/60): time between VTK frames;
     render (true): write the animation; video ("gif" or "mp4", which needs the 'video'
-    extra); fps (30); window ([800, 500] pixels); progress (true): a progress bar."""
+    extra); fps (30); slow_motion (-, 4.0): the animation plays the run this many times
+    slower than real time (fps * slow_motion frames a simulated second, interpolated
+    between the saved frames); window ([800, 500] pixels); progress (true): a progress bar."""
 
     frame_interval: float = 1.0 / 60.0
     render: bool = True
     video: str = "gif"
     fps: int = 30
+    slow_motion: float = 4.0
     window: tuple[int, int] = (800, 500)
     progress: bool = True
 
@@ -297,6 +300,7 @@ class OutputConfig:
         checks.positive("output.frame_interval", self.frame_interval)
         checks.choice("output.video", self.video, ("gif", "mp4"))
         checks.integer_at_least("output.fps", self.fps, 1)
+        checks.positive("output.slow_motion", self.slow_motion)
         if len(self.window) != 2:
             raise ValueError(f"output.window must be [width, height] in pixels, got {self.window!r}")
         for w in self.window:
