@@ -33,9 +33,13 @@ def main(argv: list[str] | None = None) -> int:
                          "card-1 observable its estimated discretisation error")
     from .viewer import cli as view_cli
     view_cli.add_parser(sub)
+    from .sweep import cli as sweep_cli
+    sweep_cli.add_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "view":
         return view_cli.main(args)
+    if args.command == "sweep":
+        return sweep_cli.main(args)
 
     from .scene import SceneError, load_scene
     from .spring import SpringError, card_spring
