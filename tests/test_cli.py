@@ -38,7 +38,7 @@ def test_cli_writes_summary_vtk_and_animation(run):
     for key in ("release_time", "ejection_speed", "ejection_angle", "first_ground_time",
                 "first_ground_x", "rest_center", "energy"):
         assert card[key] is not None, key
-    assert s["energy_closure"] < 0.01
+    assert s["energy_closure"] <= 1e-6  # the engine closes the budget to ~4e-8 (issue 14: 1e-6)
     for name in ("energy.csv", "cards.csv", "phase_one.csv", "figure1.png", "cards.gif"):
         assert (out / name).stat().st_size > 0, name
 

@@ -50,7 +50,7 @@ def test_no_two_cards_cross_in_any_frame(run):
 
 
 def test_energy_closes_and_contact_only_dissipates(run):
-    assert run.energy_closure < 0.01
+    assert run.energy_closure <= 1e-6  # the engine closes the budget to ~4e-8 (issue 14: 1e-6)
     for c in run.cards:
         b = c.budget
         for k in ("damping", "drag", "friction", "contact"):

@@ -19,7 +19,8 @@ def bow():
 def test_energy_midpoint_conserves_energy_over_ten_periods(bow):
     tr = release(bow, 10 * PERIOD, PERIOD / 50, "energy-midpoint")
     drift = np.max(np.abs(tr.total_energy / bow.elastic_energy - 1.0))
-    assert drift <= 1e-3
+    # exact up to the Newton tolerance: measured 1.5e-8 after 500 steps
+    assert drift <= 1e-7
     # the stored energy really goes into motion: most of it is kinetic at some instant
     assert np.max(tr.kinetic_energy) >= 0.5 * bow.elastic_energy
     # and linear momentum stays zero (the card was at rest)
@@ -49,7 +50,8 @@ def test_bdf2_damps_much_less_than_implicit_euler(bow):
 def test_verlet_below_its_stability_limit_conserves_energy(bow):
     dt = 0.2 * bow.beam.rest_lengths[0] * np.sqrt(CARD.density / CARD.youngs_modulus)
     tr = release(bow, 2000 * dt, dt, "verlet", save_every=100)
-    assert np.max(np.abs(tr.total_energy / bow.elastic_energy - 1.0)) <= 1e-3
+    # symplectic: a bounded O((omega dt)^2) error, measured 2.2e-8 at 0.2 of the limit
+    assert np.max(np.abs(tr.total_energy / bow.elastic_energy - 1.0)) <= 2e-7
 
 
 def test_free_vibration_period_matches_closed_form():

@@ -43,10 +43,10 @@ def test_every_card_leaves_the_hand_lands_and_rests(deck):
 
 
 def test_energy_budget_closes_to_one_percent(deck):
-    assert deck.energy_closure < 0.01
+    assert deck.energy_closure <= 1e-6  # the engine closes the budget to ~4e-8 (issue 14: 1e-6)
     for c in deck.cards:
         b = c.budget
-        assert abs(b.residual) < 0.01 * b.hand
+        assert abs(b.residual) <= 1e-6 * b.hand
         # every mechanism removes energy, none adds much
         for k in ("damping", "drag", "friction", "contact"):
             assert getattr(b, k) >= -1e-6 * b.hand, k
@@ -63,7 +63,7 @@ def test_energy_budget_closes_to_one_percent(deck):
     e = dict(zip(deck.ENERGY_COLUMNS, deck.energy.T))
     lhs = e["kinetic"] + e["elastic"] + e["gravitational"] + e["damping"] + e["drag"] + \
         e["friction"] + e["contact"] + e["numerical"]
-    np.testing.assert_allclose(lhs, e["initial"] + e["hand"], atol=0.01 * deck.input_work)
+    np.testing.assert_allclose(lhs, e["initial"] + e["hand"], atol=1e-6 * deck.input_work)
 
 
 def test_same_scene_same_rest_positions():

@@ -61,8 +61,10 @@ def test_cantilever_tip_matches_bisshopp_drucker(load):
     eq = cantilever(CARD, 51, (0.0, -load * CARD.EI / L**2))
     exact = cantilever_tip(load)
     tip = eq.positions[-1]
-    assert abs(-tip[1] / L - exact.deflection) <= 2e-3
-    assert abs(tip[0] / L - exact.x) <= 2e-3
+    # measured 3.3e-5 / 6.2e-5 (deflection) and 8.7e-7 / 4.9e-6 (x) of L at loads 1 / 2:
+    # the O(dl^2) error at 51 nodes; limits ~5x the worst
+    assert abs(-tip[1] / L - exact.deflection) <= 3e-4
+    assert abs(tip[0] / L - exact.x) <= 3e-5
 
 
 def test_cantilever_reaction_balances_the_load():

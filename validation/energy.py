@@ -37,8 +37,8 @@ class _BlowUp(RuntimeError):
 
 
 SETTINGS = {
-    "quick": dict(n_nodes=51, end_ratios=(0.9, 0.8, 0.7, 0.6, 0.5, 0.4), release_ratio=0.8,
-                  implicit_dt=1e-4, periods=10, verlet_periods=1, verlet_fraction=0.8),
+    "quick": dict(n_nodes=51, end_ratios=(0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4), release_ratio=0.8,
+                  implicit_dt=1e-4, periods=10, verlet_periods=10, verlet_fraction=0.8),
     "full": dict(n_nodes=51, end_ratios=(0.95, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4),
                  release_ratio=0.8, implicit_dt=1e-4, periods=10, verlet_periods=10,
                  verlet_fraction=0.8),
