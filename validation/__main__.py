@@ -1,6 +1,7 @@
 """Command line: ``python -m validation report|converge|scene-convergence``.
 
     python -m validation report --out report --level quick
+    python -m validation report --out report --level full --workers 2   # on dask
     python -m validation converge --quantity buckle-shape --nodes 11 21 41 81
     python -m validation scene-convergence default --out scene-conv
 
@@ -33,6 +34,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="quick: a few minutes, for CI; full: the convergence study")
     rep.add_argument("--only", nargs="+", metavar="SECTION", choices=[c.key for c in COMPARISONS],
                      help="run only these comparisons")
+    rep.add_argument("--workers", type=int, default=None, metavar="N",
+                     help="run the convergence, accuracy-speed and stability jobs on a dask "
+                          "LocalCluster of N one-thread workers (default: serially here)")
+    rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run those jobs on the running dask cluster at ADDRESS instead")
     conv = sub.add_parser("converge", help="convergence study of one quantity by node count")
     conv.add_argument("--quantity", required=True, choices=list(QUANTITIES))
     conv.add_argument("--nodes", required=True, nargs="+", type=int, metavar="N")
@@ -73,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     from .report import OutputDirectoryError, build_report, prepare_output
     try:
         if args.command == "report":
-            sections = build_report(args.out, args.level, only=args.only)
+            sections = build_report(args.out, args.level, only=args.only,
+                                    workers=args.workers, scheduler=args.scheduler)
             n_checks = sum(len(s.checks) for s in sections)
             n_failed = sum(not c.passed for s in sections for c in s.checks)
             errors = [s.title for s in sections if s.error]

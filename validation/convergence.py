@@ -19,12 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from debspring import Card, buckle, cantilever, frequencies
 from reference_fem import analytic
 
-from . import plotting
+from . import executor, plotting
 from .results import Section, write_csv
 from .tolerances import Tolerances
 
@@ -141,6 +140,48 @@ class Study:
             ["wall_s"]
 
 
+def evaluate(name: str, card: Card, n: int) -> tuple[dict[str, float], float]:
+    """One node count of quantity ``name``: its errors by series, and the wall time, s.
+
+    A job of its own: the studies run these on the active executor
+    (:mod:`validation.executor`).
+    """
+    q = QUANTITIES[name]
+    t0 = time.perf_counter()
+    e = q.errors(card, n)
+    wall = time.perf_counter() - t0
+    return {k: v for k, v in e.items() if q.series is None or k in q.series}, wall
+
+
+def run_studies(names: list[str], nodes: list[int], card: Card | None = None,
+                progress: bool = False) -> list[Study]:
+    """:func:`run_study` of several quantities, every (quantity, node count) one job of the
+    active executor (the finest first)."""
+    for name in names:
+        if name not in QUANTITIES:
+            raise ValueError(f"quantity must be one of {', '.join(QUANTITIES)}, got {name!r}")
+    nodes = [int(n) for n in nodes]
+    if len(nodes) < 2 or any(n < 5 for n in nodes):
+        raise ValueError(f"nodes must be at least two node counts >= 5, got {nodes}")
+    nodes = sorted(set(nodes))
+    card = card or Card.poker()
+    jobs = [(name, card, n) for name in names for n in nodes]
+    done = executor.map_jobs(evaluate, jobs, "convergence" if progress else None,
+                             cost=[float(n) for _, _, n in jobs])
+    studies = []
+    for k, name in enumerate(names):
+        per_node = [e for e, _ in done[k * len(nodes):(k + 1) * len(nodes)]]
+        times = [w for _, w in done[k * len(nodes):(k + 1) * len(nodes)]]
+        series = list(per_node[0])
+        dl = np.array([card.length / (n - 1) for n in nodes])
+        study = Study(QUANTITIES[name], nodes, dl,
+                      {s: np.array([e[s] for e in per_node]) for s in series}, np.array(times))
+        for s, err in study.errors.items():
+            study.orders[s], study.used[s] = fit_order(dl, err)
+        studies.append(study)
+    return studies
+
+
 def run_study(name: str, nodes: list[int], card: Card | None = None,
               progress: bool = False) -> Study:
     """Evaluate quantity ``name`` (one of :data:`QUANTITIES`) at each node count.
@@ -150,27 +191,7 @@ def run_study(name: str, nodes: list[int], card: Card | None = None,
     ValueError
         For an unknown quantity or a node count below 5.
     """
-    if name not in QUANTITIES:
-        raise ValueError(f"quantity must be one of {', '.join(QUANTITIES)}, got {name!r}")
-    nodes = [int(n) for n in nodes]
-    if len(nodes) < 2 or any(n < 5 for n in nodes):
-        raise ValueError(f"nodes must be at least two node counts >= 5, got {nodes}")
-    nodes = sorted(set(nodes))
-    card = card or Card.poker()
-    q = QUANTITIES[name]
-    per_node, times = [], []
-    for n in tqdm(nodes, desc=name, disable=not progress, leave=False):
-        t0 = time.perf_counter()
-        e = q.errors(card, n)
-        times.append(time.perf_counter() - t0)
-        per_node.append({k: v for k, v in e.items() if q.series is None or k in q.series})
-    series = list(per_node[0])
-    dl = np.array([card.length / (n - 1) for n in nodes])
-    study = Study(q, nodes, dl, {s: np.array([e[s] for e in per_node]) for s in series},
-                  np.array(times))
-    for s, err in study.errors.items():
-        study.orders[s], study.used[s] = fit_order(dl, err)
-    return study
+    return run_studies([name], nodes, card, progress)[0]
 
 
 def write_study(study: Study, out_dir: Path) -> tuple[Path, Path]:
@@ -229,7 +250,7 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
         "error (the card's axial strain P/EA ~ 1e-5 against the inextensible closed form, or "
         "round-off of eigen-solves with condition ~ N^4) and are not fitted.")
     summary = []
-    studies = [run_study(name, nodes, card, progress=True) for name in QUANTITIES]
+    studies = run_studies(list(QUANTITIES), nodes, card, progress=True)
     fig, axes = plotting.new_figure(4, 2, width=4.6, height=4.0)
     for ax, study in zip(axes.ravel(), studies):
         csv_path, png = write_study(study, section.out_dir)

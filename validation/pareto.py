@@ -18,12 +18,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from tqdm import tqdm
 
 from debspring import Card, Constraints, ConvergenceError, State, System, cantilever, make_integrator, simulate
 from reference_fem import analytic
 
-from . import plotting
+from . import executor, plotting
 from .energy import explicit_limit
 from .results import Section
 from .tolerances import Tolerances
@@ -123,8 +122,10 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
     jobs = [(name, n, dt) for name in IMPLICIT for n in cfg["nodes"] for dt in cfg["dts"]]
     jobs += [("verlet", n, f * explicit_limit(card, n)) for n in cfg["verlet_nodes"]
              for f in cfg["verlet_fractions"]]
-    runs = [tip_run(card, n, name, dt, cfg["duration"])
-            for name, n, dt in tqdm(jobs, desc="accuracy-speed", leave=False)]
+    # timed: a pass of its own with one run per core at most (validation.executor)
+    runs = executor.map_jobs(tip_run, [(card, n, name, dt, cfg["duration"])
+                                       for name, n, dt in jobs], "accuracy-speed",
+                             cost=[n * cfg["duration"] / dt for _, n, dt in jobs], timed=True)
     wall = np.array([r["wall"] for r in runs])
     error = np.array([r["error"] for r in runs])
     front = pareto_front(wall, error)
@@ -134,7 +135,7 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
         f"({REFERENCE_MODES} clamped-free modes). Error = max |y_tip - w_tip| / w_tip(0). "
         "Implicit schemes at every node count and step; Verlet at fractions "
         f"{', '.join(f'{f:g}' for f in cfg['verlet_fractions'])} of dl sqrt(rho/E). Wall "
-        "time of the stepping loop on this machine (one process, BLAS threads as set).")
+        "time of the stepping loop on this machine. " + executor.timing_note())
     rows = [[r["integrator"], r["nodes"], r["dt"], r["steps"], r["wall"], r["error"],
              r["newton_per_step"], bool(f), r["failed"] or ""] for r, f in zip(runs, front)]
     section.add_table("accuracy_speed", "Tip-path error against wall time (Pareto front marked)",

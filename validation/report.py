@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import convergence, energy, frequencies, pareto, scene_convergence, shapes, stability
+from . import executor
 from .results import LEVELS, Check, Section, format_value, write_csv
 from .tolerances import Tolerances
 
@@ -74,7 +75,8 @@ def prepare_output(out_dir: str | os.PathLike) -> Path:
 
 def build_report(out_dir: str | os.PathLike, level: str = "quick",
                  only: Sequence[str] | None = None,
-                 tolerances: Tolerances | None = None) -> list[Section]:
+                 tolerances: Tolerances | None = None, workers: int | None = None,
+                 scheduler: str | None = None) -> list[Section]:
     """Run the comparisons at ``level`` and write the report into ``out_dir``.
 
     Parameters
@@ -88,6 +90,10 @@ def build_report(out_dir: str | os.PathLike, level: str = "quick",
         Run only these comparison keys (see :data:`COMPARISONS`).
     tolerances : Tolerances, optional
         Default: the packaged ``tolerances.toml``.
+    workers, scheduler : optional
+        Run the convergence, accuracy-speed and stability jobs on a dask LocalCluster of
+        this many workers, or on the cluster at this address (:mod:`validation.executor`);
+        default: serially here.
 
     Returns
     -------
@@ -112,22 +118,23 @@ def build_report(out_dir: str | os.PathLike, level: str = "quick",
     tolerances = tolerances or Tolerances()
     sections = []
     started = time.perf_counter()
-    for comp in COMPARISONS:
-        if only is not None and comp.key not in only:
-            continue
-        section = Section(comp.key, comp.title, out)
-        t0 = time.perf_counter()
-        try:
-            comp.run(section, level, tolerances)
-        except Exception as err:  # a failed comparison is reported, the others still run
-            section.error = f"{type(err).__name__}: {err}"
-            section.text.append("Traceback (last lines):\n\n```\n"
-                                + "".join(traceback.format_exc().splitlines(True)[-8:])
-                                + "```")
-        section.wall_time = time.perf_counter() - t0
-        print(f"[validation] {comp.title}: {'ok' if section.passed else 'FAILED'} "
-              f"({section.wall_time:.1f} s)", flush=True)
-        sections.append(section)
+    with executor.using(workers, scheduler):   # the studies' jobs: here, or on dask
+        for comp in COMPARISONS:
+            if only is not None and comp.key not in only:
+                continue
+            section = Section(comp.key, comp.title, out)
+            t0 = time.perf_counter()
+            try:
+                comp.run(section, level, tolerances)
+            except Exception as err:  # a failed comparison is reported, the others still run
+                section.error = f"{type(err).__name__}: {err}"
+                section.text.append("Traceback (last lines):\n\n```\n"
+                                    + "".join(traceback.format_exc().splitlines(True)[-8:])
+                                    + "```")
+            section.wall_time = time.perf_counter() - t0
+            print(f"[validation] {comp.title}: {'ok' if section.passed else 'FAILED'} "
+                  f"({section.wall_time:.1f} s)", flush=True)
+            sections.append(section)
     total = time.perf_counter() - started
     missing = _unevaluated(sections, tolerances, only)
     write_outputs(out, sections, level, total, missing)

@@ -18,11 +18,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from tqdm import tqdm
 
 from debspring import Card, ConvergenceError, NewtonOptions, State, System, buckle, make_integrator, simulate
 
-from . import plotting
+from . import executor, plotting
 from .energy import explicit_limit
 from .results import Section
 from .tolerances import Tolerances
@@ -104,17 +103,39 @@ def verlet_limit(card: Card, n_nodes: int, steps: int, bisections: int) -> tuple
     return lo, hi
 
 
+def verlet_row(card: Card, n: int, steps: int, bisections: int) -> list:
+    """One row of the Verlet table (a job of the executor): nodes, dl, the bracket, the two
+    estimates, the ratios and the wall time, s."""
+    t0 = time.perf_counter()
+    lo, hi = verlet_limit(card, n, steps, bisections)
+    axial, bend = explicit_limit(card, n), bending_limit(card, n)
+    return [n, card.length / (n - 1), lo, hi, axial, bend, lo / axial, lo / min(axial, bend),
+            time.perf_counter() - t0]
+
+
+def ladder_rows(card: Card, name: str, mode: str, n: int, ladder: tuple[float, ...],
+                duration: float) -> list[list]:
+    """The ladder of steps of one integrator, Newton configuration and node count (a job of
+    the executor): [name, mode, n, dt, stable, outcome, Newton per step, wall s] per step."""
+    eq, system, state = _released(card, n)
+    spec = NEWTON[mode]
+    rows = []
+    for dt in ladder:
+        scheme = make_integrator(name, spec["options"], spec["max_halvings"])
+        t0 = time.perf_counter()
+        stable, what, newton = _stable(system, state, eq.elastic_energy, scheme, dt, duration,
+                                       eq.beam)
+        rows.append([name, mode, n, dt, stable, what, newton, time.perf_counter() - t0])
+    return rows
+
+
 def run(section: Section, level: str, tolerances: Tolerances, card: Card | None = None) -> None:
     """Fill ``section`` with the stability maps at ``level``."""
     card = card or Card.poker()
     cfg = SETTINGS[level]
-    rows = []
-    for n in tqdm(cfg["verlet_nodes"], desc="verlet limit", leave=False):
-        t0 = time.perf_counter()
-        lo, hi = verlet_limit(card, n, cfg["verlet_steps"], cfg["bisections"])
-        axial, bend = explicit_limit(card, n), bending_limit(card, n)
-        rows.append([n, card.length / (n - 1), lo, hi, axial, bend, lo / axial,
-                     lo / min(axial, bend), time.perf_counter() - t0])
+    rows = executor.map_jobs(verlet_row, [(card, n, cfg["verlet_steps"], cfg["bisections"])
+                                          for n in cfg["verlet_nodes"]], "verlet limit",
+                             cost=[float(n) for n in cfg["verlet_nodes"]])
     section.add_table(
         "verlet_limit", "Largest stable Verlet step (bisection) against dl sqrt(rho/E)",
         ["nodes", "dl_m", "dt_stable_s", "dt_unstable_s", "dl_sqrt_rho_over_E_s",
@@ -129,26 +150,19 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
         f"measured limit / min(axial, bending) estimate, highest at {high[1]} nodes", high[0]))
     verlet_at = {r[0]: r[2] for r in rows}
 
-    grid = []
-    largest = {}
     jobs = [(name, mode, n) for name in IMPLICIT for mode in NEWTON for n in cfg["implicit_nodes"]]
-    for name, mode, n in tqdm(jobs, desc="implicit ladder", leave=False):
-        eq, system, state = _released(card, n)
-        spec = NEWTON[mode]
-        outcomes = []
-        for dt in cfg["ladder"]:
-            scheme = make_integrator(name, spec["options"], spec["max_halvings"])
-            t0 = time.perf_counter()
-            stable, what, newton = _stable(system, state, eq.elastic_energy, scheme, dt,
-                                           cfg["duration"], eq.beam)
-            outcomes.append((dt, stable))
-            grid.append([name, mode, n, dt, stable, what, newton, time.perf_counter() - t0])
+    ladders = executor.map_jobs(ladder_rows, [(card, name, mode, n, tuple(cfg["ladder"]),
+                                               cfg["duration"]) for name, mode, n in jobs],
+                                "implicit ladder", cost=[float(n) for _, _, n in jobs])
+    grid = [r for rows_of_job in ladders for r in rows_of_job]
+    largest = {}
+    for job, rows_of_job in zip(jobs, ladders):
         good = np.nan
-        for dt, stable in sorted(outcomes):  # ascending: stop at the first failure
+        for dt, stable in sorted((r[3], r[4]) for r in rows_of_job):  # stop at the first failure
             if not stable:
                 break
             good = dt
-        largest[(name, mode, n)] = good
+        largest[job] = good
     section.add_table("implicit_stability", "Implicit schemes over a ladder of steps "
                       f"({cfg['duration'] * 1e3:g} ms after release from end_ratio {END_RATIO})",
                       ["integrator", "newton", "nodes", "dt_s", "stable", "outcome",
