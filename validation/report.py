@@ -172,7 +172,16 @@ def write_outputs(out: Path, sections: list[Section], level: str, total: float,
                    unevaluated_tolerances=missing)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     (out / "report.md").write_text(_markdown(sections, level, total, missing, passed))
+    _write_vtk_viewers(sections)
     (out / "index.html").write_text(_html(sections, level, total, missing, passed))
+
+
+def _write_vtk_viewers(sections: list[Section]) -> None:
+    """A viewer page beside each VTK collection (``NAME.html``, :mod:`debspring.viewer.series`)."""
+    from debspring.viewer.series import build_series_viewer
+    for s in sections:
+        for p in s.vtk:
+            build_series_viewer(p, title=f"debspring validation: {s.title} ({p.name})")
 
 
 def _environment() -> dict:
@@ -334,5 +343,8 @@ def _html(sections: list[Section], level: str, total: float, missing: list[str],
         if s.vtk:
             body.append("<p>VTK for ParaView: " + ", ".join(
                 f"<a href=\"{_rel(p, out)}\">{_rel(p, out)}</a>" for p in s.vtk) + "</p>")
+            pages = [p.with_suffix(".html") for p in s.vtk if p.with_suffix(".html").is_file()]
+            body.append("<p>In the browser, with a slider over the cases, modes or time: " + ", ".join(
+                f"<a href=\"{_rel(v, out)}\">{_rel(v, out)}</a>" for v in pages) + "</p>")
     return ("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>debspring validation"
             f"</title><style>{_CSS}</style></head><body>" + "\n".join(body) + "</body></html>\n")

@@ -332,7 +332,7 @@
   }
 
   function seriesView() {
-    $('chart-title').textContent = D.chart ? D.chart.title : 'Values by step';
+    $('table-title').textContent = 'Datasets';
     const steps = D.steps, meshes = [];
     D.items.forEach(function (it) {
       const pts = f64(it.points), g = new T3.BufferGeometry();
@@ -348,8 +348,10 @@
       }
       m.userData.step = it.step; scene.add(m); meshes.push(m);
     });
-    if (D.chart) view_cursor = chart(D.chart.x, D.chart.series, D.chart.xlabel, 1);
-    else $('energy').style.display = 'none';
+    if (D.chart) {
+      $('chart-title').textContent = D.chart.title;
+      view_cursor = chart(D.chart.x, D.chart.series, D.chart.xlabel, 1);
+    } else ['chart-title', 'energy', 'legend'].forEach(function (id) { $(id).style.display = 'none'; });
     table(D.table);
     function set(p) {
       const s = Math.round(p);
