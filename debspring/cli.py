@@ -3,8 +3,10 @@
 Runs a card spring scene (a TOML file or a built-in name: default, paper) and writes
 summary.json, the VTK series cards.pvd, CSV tables, figure1.png and the animation into
 DIR. Exit status: 0 on success, 2 for a bad scene (the message names the key, the file and
-the line), 1 when the run fails mid-way (the message gives the time and the phase; what
-was written stays).
+the line) or an output directory that cannot be written, 1 when the run fails mid-way (the
+message gives the time and the phase; what was written stays), 130 when it is interrupted
+(Ctrl-C or SIGTERM: summary.json says "interrupted", with the time and phase it reached).
+``python -m debspring ...`` is the same command.
 """
 
 from __future__ import annotations
@@ -41,9 +43,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "sweep":
         return sweep_cli.main(args)
 
+    return spring(args)
+
+
+def spring(args: argparse.Namespace) -> int:
+    """``debspring spring``: exit 0, 2 (bad scene or unwritable output directory, before
+    any work), 1 (the run failed; partial output kept) or 130 (interrupted by Ctrl-C or
+    SIGTERM; summary.json says where it stopped)."""
     from .scene import SceneError, load_scene
-    from .spring import SpringError, card_spring
+    from .spring import Interrupted, SpringError, card_spring
+    from .spring.output import check_writable
     try:
+        check_writable(args.out)
         scene = load_scene(args.scene)
         if args.cards is not None:
             scene = scene.replace(deck={"n_cards": args.cards})
@@ -51,47 +62,52 @@ def main(argv: list[str] | None = None) -> int:
         print(f"debspring: error: {exc}", file=sys.stderr)
         return 2
     start = time.perf_counter()
+    previous = _terminate_as_interrupt()
     try:
-        result = _run_spring(card_spring, scene, args)
+        result = card_spring(scene, out=args.out, progress=not args.no_progress and None,
+                             render=False if args.no_render else None,
+                             tolerance=args.tolerance, estimate_error=args.estimate_error)
     except ValueError as exc:           # an impossible scene, caught before anything ran
         print(f"debspring: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"debspring: {exc.partial.message if exc.partial else exc}; output so far kept in "
+              f"{args.out}", file=sys.stderr)
+        return 130
     except SpringError as exc:
         print(f"debspring: run failed: {exc}; partial output kept in {args.out}", file=sys.stderr)
         return 1
+    finally:
+        _restore(previous)
+    choice = result.extras.get("resolution")
+    if choice:
+        print(f"debspring: --tolerance {args.tolerance:g}: n_nodes = {choice.get('n_nodes')}, "
+              f"release.dt = {choice.get('release_dt_s')} s, flight.dt = {choice.get('flight_dt_s')} s: "
+              f"{choice.get('why')}")
     rest = sum(c.rest_time is not None for c in result.cards)
     print(f"{len(result.cards)} cards, {rest} at rest, simulated {result.times[-1]:.3f} s in "
-          f"{time.perf_counter() - start:.1f} s; energy closure {100 * result.energy_closure:.3g} %; "
-          f"output in {args.out}")
+          f"{time.perf_counter() - start:.1f} s; energy closure {result.energy_closure:.3g}; "
+          f"{result.slept_card_steps} of {result.card_steps} card-steps slept; output in {args.out}")
     return 0
 
 
-def _run_spring(card_spring, scene, args: argparse.Namespace):
-    """card_spring with --tolerance and --estimate-error: passed on where card_spring takes
-    them, else chosen here with :mod:`debspring.resolution` and added to summary.json."""
-    import inspect
-    kwargs = dict(out=args.out, progress=not args.no_progress and None,
-                  render=False if args.no_render else None)
-    wanted = dict(tolerance=args.tolerance, estimate_error=args.estimate_error)
-    if set(wanted) <= set(inspect.signature(card_spring).parameters):
-        return card_spring(scene, **kwargs, **wanted)
-    from . import resolution
-    choice = None
-    if args.tolerance is not None:
-        scene, choice = resolution.choose_resolution(scene, args.tolerance, progress=True)
-        print(f"debspring: --tolerance {args.tolerance:g}: n_nodes = {choice['n_nodes']}, "
-              f"release.dt = {choice['release_dt_s']:g} s, flight.dt = {choice['flight_dt_s']:g} s: "
-              f"{choice['why']}")
-    result = card_spring(scene, **kwargs)
-    fields = resolution.summary_fields(choice, resolution.error_estimate(scene, run=args.estimate_error))
-    if fields:
-        import json
-        from pathlib import Path
-        path = Path(args.out) / "summary.json"
-        summary = json.loads(path.read_text(encoding="utf-8"))
-        summary.update(fields)
-        path.write_text(json.dumps(summary, indent=2), encoding="utf-8")
-    return result
+def _terminate_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so the run stops the same way;
+    returns the handler it replaced (None off the main thread)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _restore(previous) -> None:
+    if previous is not None:
+        import signal
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -500,11 +500,22 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     return JointSolution(x, lam, normal, tangential, it)
 
 
-def card_forces(contacts: CardContacts, friction: float, card: int, n_nodes: int) -> Array:
+def card_forces(contacts: CardContacts, friction: float, card: int, n_nodes: int,
+                transmissible: bool = False) -> Array:
     """The contact force (N, 2), N, on each node of ``card`` from the multipliers kept on
-    the contacts (:func:`store_forces`)."""
+    the contacts (:func:`store_forces`).
+
+    ``transmissible``: each contact's force as far as Coulomb's law lets a contact carry
+    it, compressive normal force f_n >= 0 and |f_t| <= mu f_n (Coulomb 1785). A sticking
+    row whose multiplier lies outside the cone belongs to an active set that is not yet
+    consistent (it would slip); the load it shows is not one the contact can pass on.
+    """
     rows = make_rows(contacts, friction)
-    lam = np.where(rows.tangential, contacts.force_t[rows.contact], contacts.force_n[rows.contact])
+    fn, ft = contacts.force_n, contacts.force_t
+    if transmissible:
+        fn = np.maximum(fn, 0.0)
+        ft = np.clip(ft, -friction * fn, friction * fn)
+    lam = np.where(rows.tangential, ft[rows.contact], fn[rows.contact])
     return (_row_matrix(contacts, rows, rows.d, card, n_nodes).T @ lam).reshape(-1, 2)
 
 

@@ -35,6 +35,8 @@ from .energies import CURVATURE_MEASURES, DEFAULT_CURVATURE
 
 #: Integrators a scene may use: the energy budget needs their exact work expressions.
 SCENE_INTEGRATORS = ("energy-midpoint", "implicit-euler")
+#: Contact solvers of the scene (debspring.spring.run.CONTACT_SOLVERS).
+CONTACT_SOLVERS = ("mass-modification",)
 #: Suits and ranks of card faces, e.g. "AS" ace of spades, "10H" ten of hearts.
 RANKS = ("A", "2", "3", "4", "5", "6", "7", "8", "9", "10", "J", "Q", "K")
 SUITS = ("S", "H", "D", "C")
@@ -102,7 +104,9 @@ class ModelConfig:
     landing_integrator ("implicit-euler"): the scheme of a card once it has touched the
     floor; the midpoint rule is not L-stable, and the stiff friction and plastic node
     impacts of a card sliding on the floor leave it with velocities that alternate in sign
-    from step to step (implicit Euler's own dissipation is booked as "numerical")."""
+    from step to step (implicit Euler's own dissipation is booked as "numerical").
+    contact ("mass-modification"): the contact solver, the paper's (obstacles by mass
+    modification, card-card rows of a joint solve; :mod:`debspring.spring.contact_solver`)."""
 
     n_nodes: int = 25
     integrator: str = "energy-midpoint"
@@ -110,6 +114,7 @@ class ModelConfig:
     axial_damping: float = 3e-5
     bending_damping: float = 3e-5
     landing_integrator: str = "implicit-euler"
+    contact: str = "mass-modification"
 
     def validate(self) -> None:
         checks.integer_at_least("model.n_nodes", self.n_nodes, 5)
@@ -118,6 +123,7 @@ class ModelConfig:
         checks.nonnegative("model.axial_damping", self.axial_damping)
         checks.nonnegative("model.bending_damping", self.bending_damping)
         checks.choice("model.landing_integrator", self.landing_integrator, SCENE_INTEGRATORS)
+        checks.choice("model.contact", self.contact, CONTACT_SOLVERS)
 
 
 @dataclass(frozen=True)
@@ -133,7 +139,8 @@ class HandConfig:
     perturbation_force (N, 1e-3) toward the front on the node at perturbation_position
     (fraction of the length from the bottom, 0.5) during perturbation_time (s, 0.01,
     a sin^2 pulse): picks the bow.
-    dt (s, 1e-3); max_time (s, 2.0): phase I fails if not in equilibrium by then.
+    dt (s, 1e-3); max_time (s, 2.0): phase I fails unless it ends in the bent equilibrium
+    by then, its end-to-end distance within target_tolerance (-, 0.01) of the target.
     equilibrium_speed (m/s, 1e-3) and equilibrium_force (N, 2e-3): phase I ends when every
     node is slower and every free force component smaller (the out-of-balance force).
     thumb_tip (m, 0.01): the thumb surface ends this far in front of the front card.
@@ -152,6 +159,7 @@ class HandConfig:
     perturbation_time: float = 0.01
     dt: float = 1e-3
     max_time: float = 2.0
+    target_tolerance: float = 0.01
     equilibrium_speed: float = 1e-3
     equilibrium_force: float = 2e-3
     thumb_tip: float = 0.01
@@ -165,7 +173,8 @@ class HandConfig:
         checks.in_open_interval("hand.tilt", self.tilt, -80.0, 80.0)
         checks.finite("hand.perturbation_force", self.perturbation_force)
         checks.in_open_interval("hand.perturbation_position", self.perturbation_position, 0.0, 1.0)
-        for name in ("dt", "max_time", "equilibrium_speed", "equilibrium_force", "thumb_tip"):
+        for name in ("dt", "max_time", "target_tolerance", "equilibrium_speed", "equilibrium_force",
+                     "thumb_tip"):
             checks.positive(f"hand.{name}", getattr(self, name))
 
 
@@ -175,8 +184,10 @@ class DeckConfig:
 
     n_cards (4); faces (["AS", "2D", "3C", "4H"], repeated through a full deck when more
     cards are asked for): rank and suit of each card from the front.
-    spacing (m, 5e-4): the cards in the hand are copies of the bent front card shifted
-    back by this much (their normal gap must exceed the contact thickness).
+    spacing (m, 0.0 = it follows from the bend and the thickness: 1.25 times the smallest
+    spacing at which the next card and the frozen stack clear the bent card, at least
+    5e-4): the cards in the hand are copies of the bent front card shifted back by this
+    much (their normal gap must exceed the contact thickness).
     release_interval (s, 0.05): a card leaves at the earliest this long after the one in
     front of it, once that one has left the hand and it is itself in equilibrium.
     stack ("card"): what is behind a card, the next card of the deck simulated with
@@ -192,7 +203,7 @@ class DeckConfig:
 
     n_cards: int = 4
     faces: tuple[str, ...] = ("AS", "2D", "3C", "4H")
-    spacing: float = 5e-4
+    spacing: float = 0.0
     release_interval: float = 0.05
     stack: str = "card"
     last_stack: str = "frozen"
@@ -209,7 +220,7 @@ class DeckConfig:
             if not isinstance(face, str) or face[:-1] not in RANKS or face[-1:] not in SUITS:
                 raise ValueError(f"deck.faces entries must be a rank {RANKS} followed by a suit "
                                  f"{SUITS}, e.g. 'AS', got {face!r}")
-        checks.positive("deck.spacing", self.spacing)
+        checks.nonnegative("deck.spacing", self.spacing)
         checks.nonnegative("deck.release_interval", self.release_interval)
         checks.choice("deck.stack", self.stack, ("card", "frozen"))
         checks.choice("deck.last_stack", self.last_stack, ("frozen", "none"))
@@ -256,8 +267,12 @@ class FlightConfig:
     damping (1/s, 0.0): mass-proportional damping of released cards.
     ground_height (m, -0.3): floor level (the thumb is at 0).
     ground_friction (-, 0.5): Coulomb coefficient of the paper's wooden floor.
-    rest_speed (m/s, 1e-3) for rest_time (s, 0.05): a card touching the floor or a card
-    with every node slower than this for that long is at rest.
+    sleep_speed (m/s, 5e-3) for sleep_time (s, 0.01): a card touching the floor or a card
+    whose kinetic energy stays below 1/2 M sleep_speed^2 (M its mass: its nodes' mass-weighted
+    RMS speed below sleep_speed) that long falls asleep (rests): a still contact partner
+    that costs nothing until a load its support cannot hold wakes it
+    (:mod:`debspring.spring.sleeping`). They replace rest_speed and rest_time, a bound on
+    the fastest node.
     max_time (s, 6.0): the run stops there even if cards still move.
     """
 
@@ -268,12 +283,12 @@ class FlightConfig:
     damping: float = 0.0
     ground_height: float = -0.3
     ground_friction: float = 0.5
-    rest_speed: float = 1e-3
-    rest_time: float = 0.05
+    sleep_speed: float = 5e-3
+    sleep_time: float = 0.01
     max_time: float = 6.0
 
     def validate(self) -> None:
-        for name in ("dt", "rest_speed", "rest_time", "max_time"):
+        for name in ("dt", "sleep_speed", "sleep_time", "max_time"):
             checks.positive(f"flight.{name}", getattr(self, name))
         for name in ("gravity", "air_density", "drag_coefficient", "damping", "ground_friction"):
             checks.nonnegative(f"flight.{name}", getattr(self, name))
@@ -342,6 +357,7 @@ class Scene:
             cls = _SECTIONS[section]
             known = {f.name for f in fields(cls)}
             for key in values:
+                _renamed(section, key, "")
                 if key not in known:
                     raise SceneError(f"unknown key {section}.{key}; allowed: {', '.join(sorted(known))}")
             changes[section] = dataclasses.replace(getattr(self, section), **values)
@@ -413,11 +429,26 @@ def parse_scene(text: str, filename: str = "<string>") -> Scene:
         raise SceneError(f"{exc} ({where})") from None
 
 
+#: Keys that changed, with what replaces them.
+RENAMED = {
+    "flight.rest_speed": "flight.sleep_speed (m/s, a bound on the card's kinetic energy, "
+                         "1/2 M v^2, not on its fastest node)",
+    "flight.rest_time": "flight.sleep_time (s)",
+}
+
+
+def _renamed(section: str, key: str, where: str) -> None:
+    name = f"{section}.{key}"
+    if name in RENAMED:
+        raise SceneError(f"{name} was renamed: use {RENAMED[name]}{where}")
+
+
 def _build(cls, section: str, values: dict[str, Any], filename: str, lines) -> Any:
     known = {f.name: f for f in fields(cls)}
     clean: dict[str, Any] = {}
     for key, value in values.items():
         where = f"{filename}, line {lines.get((section, key), '?')}"
+        _renamed(section, key, f" ({where})")
         if key not in known:
             raise SceneError(f"unknown key {section}.{key} ({where}); allowed in [{section}]: "
                              f"{', '.join(sorted(known))}")

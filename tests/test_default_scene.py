@@ -24,7 +24,7 @@ def test_every_card_leaves_lands_and_rests(run):
     for c in run.cards:
         assert c.release_time is not None and c.leave_time > c.release_time
         assert c.first_ground_time is not None and c.first_ground_time > c.leave_time
-        assert c.rest_time is not None and c.rest_speed < 1e-3
+        assert c.rest_time is not None and c.rest_speed < run.scene.flight.sleep_speed
         assert c.ejection_speed > 0.5 and -60.0 < c.ejection_angle < 60.0
     # the cards are released one after another, at least release_interval apart
     releases = np.array([c.release_time for c in run.cards])

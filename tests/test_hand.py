@@ -7,6 +7,7 @@ import scipy.special
 from debspring.hand import PDHand, elastica_load
 from debspring.scene import Scene
 from debspring.spring import CardSpring
+from debspring.spring.bending import Bending
 
 
 def test_elastica_load_closed_form():
@@ -39,9 +40,13 @@ def test_pd_force_jacobian():
 @pytest.fixture(scope="module")
 def bending():
     sim = CardSpring(Scene().replace(model={"n_nodes": 15}))
-    pd = sim.bend(sim.scene.hand.kp, sim.scene.hand.kd)
-    const = sim.bend(0.0, 0.0, duration=1.0, stop_when_settled=False)
-    return sim, pd, const
+    bending = Bending(sim.world, sim.flying, sim.books, {"steps": 0})
+    h = sim.scene.hand
+
+    def run(*a, **k):
+        b = bending.bend(*a, **k)
+        return b.state, b.times, b.distance, b.settle, b.budget
+    return sim.world, run(h.kp, h.kd), run(0.0, 0.0, duration=1.0, stop_when_settled=False)
 
 
 def test_pd_hand_reaches_target_within_one_percent(bending):

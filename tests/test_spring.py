@@ -8,7 +8,8 @@ import pytest
 from debspring import card_spring
 from debspring.errors import ConvergenceError
 from debspring.scene import Scene
-from debspring.spring import CardSpring, SpringError
+from debspring.spring import CardSpring, MassModificationContact, SpringError
+from debspring.spring.bending import Bending
 
 SMALL = dict(model={"n_nodes": 15}, output={"render": False, "progress": False})
 
@@ -33,7 +34,7 @@ def test_every_card_leaves_the_hand_lands_and_rests(deck):
     for c in deck.cards:
         assert c.release_time is not None and c.leave_time > c.release_time
         assert c.first_ground_time is not None and c.first_ground_time > c.leave_time
-        assert c.rest_time is not None and c.rest_speed < 1e-3
+        assert c.rest_time is not None and c.rest_speed < deck.scene.flight.sleep_speed
         # it springs forward, out of the hand
         assert c.ejection_speed > 0.5 and -60.0 < c.ejection_angle < 60.0
         assert c.rest_center[0] > deck.scene.hand.thumb_tip
@@ -86,7 +87,7 @@ def test_pd_settles_before_release(deck):
 ])
 def test_impossible_scenes_fail_before_anything_runs(change, match, monkeypatch):
     ran = []
-    monkeypatch.setattr(CardSpring, "bend", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr(Bending, "phase_one", lambda *a, **k: ran.append(1))
     with pytest.raises(ValueError, match=match):
         card_spring(Scene().replace(**SMALL).replace(**change))
     assert not ran
@@ -94,16 +95,16 @@ def test_impossible_scenes_fail_before_anything_runs(change, match, monkeypatch)
 
 def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     """A Newton failure in flight: SpringError with the time and the phase, files kept."""
-    from debspring import spring as S
-    orig = S.CardSpring._step_group
+    orig = MassModificationContact.step
 
-    def failing(self, moving, frozen, dt, links, fixed):
+    def failing(self, moving, dt, links, fixed):
         c = moving[0]
         if c.state.t > c.summary.release_time + 0.05:
             raise ConvergenceError("forced failure", time=c.state.t, dt=dt, residual=1.0)
-        return orig(self, moving, frozen, dt, links, fixed)
+        return orig(self, moving, dt, links, fixed)
 
-    monkeypatch.setattr(S.CardSpring, "_step_group", failing)
+    # the contact solver is the interface every step goes through
+    monkeypatch.setattr(MassModificationContact, "step", failing)
     with pytest.raises(SpringError) as e:
         card_spring(Scene().replace(deck={"n_cards": 1}, **SMALL), out=tmp_path)
     assert "phase 3" in str(e.value) and e.value.time > 0.2
@@ -120,27 +121,32 @@ def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     ((0.0, -1.0), 1.01, True),     # heavier: it is lifted
 ])
 def test_a_card_at_rest_wakes_only_when_its_support_cannot_hold(normal, factor, wakes):
-    """Coulomb's law at the support of a resting card (CardSpring._wake_loaded): held
+    """Coulomb's law at the support of a sleeping card (Sleeping.wake_loaded): held
     while the load F of the moving cards keeps F_y < W and |F_x| <= mu (W - F_y), mu
     the smaller of the floor's and the cards' coefficients (0.3 here), W its weight."""
     from types import SimpleNamespace
 
     from debspring.coupling import CardContacts
-    from debspring.spring import REST
-    sim = CardSpring(Scene().replace(**SMALL))
-    weight = sim.card.mass * sim.scene.flight.gravity
-    mu = min(sim.scene.flight.ground_friction, sim.scene.deck.card_friction)
+    from debspring.spring import REST, Books, Deck, World
+    from debspring.spring.sleeping import Sleeping
+    world = World(Scene().replace(**SMALL))
+    weight = world.card.mass * world.scene.flight.gravity
+    mu = min(world.scene.flight.ground_friction, world.scene.deck.card_friction)
     horizontal = normal[0] != 0.0
     lam = factor * (mu * weight if horizontal else weight)
-    # one contact: node 5 of moving card 0 on the face of card 1 (at rest), slipping
+    # one contact: node 5 of moving card 0 on the face of card 1 (asleep), slipping
     # without friction along the face, so its multiplier acts along the normal alone
     i = np.array([0])
     links = CardContacts(i, i + 5, i + 1, i + 5, np.array([0.5]), np.array([normal]), np.ones(1),
                          np.zeros(1, bool), np.zeros(1), np.array([lam]), np.zeros(1),
                          np.zeros(1, bool), np.zeros(1, np.int64))
-    cards = [SimpleNamespace(index=0, phase="flight", quiet_since=None, awake=True),
-             SimpleNamespace(index=1, phase=REST, quiet_since=0.0, awake=False)]
-    assert (sim._wake_loaded(cards, links, {}) == {1}) is wakes
+    q = world.straight()
+    cards = [SimpleNamespace(index=0, phase="flight", quiet_since=None, awake=True,
+                             state=SimpleNamespace(positions=q + 0.01)),
+             SimpleNamespace(index=1, phase=REST, quiet_since=0.0, awake=False,
+                             state=SimpleNamespace(positions=q))]
+    sleeping = Sleeping(world, Deck(cards), Books(world))
+    assert (sleeping.wake_loaded(links, {}, 1e-3) == {1}) is wakes
     assert (cards[1].phase != REST) is wakes
 
 

@@ -1,0 +1,185 @@
+"""The energy books of every card: each step's work of every force, summed with the
+integrator's own quadrature, against the state energies.
+
+kinetic + elastic + gravitational = initial + hand work + exchange
+                                    - (damping + drag + friction + contact + numerical)
+
+where ``exchange`` is the energy other cards passed on through contact (their work on the
+card, less its share of what they dissipated); it sums to zero over the deck. A scheme
+pairs an integrator with the quadrature under which its books close:
+
+* the energy-conserving midpoint (Gonzalez 1996): work h F(q_mid, v_mid) . v_mid, exact
+  for the discrete gradient;
+* implicit Euler: work h F(q1, v1) . v1, and its own loss from its discrete energy identity,
+  1/2 m |v1 - v0|^2 + (grad U(q1) . dq - dU) (Hairer, Lubich & Wanner 2006, ch. VII).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..damping import dashpot_force, make_damped_integrator
+from ..forces import ViscousDamping
+from ..integrators import Integrator
+from ..system import State, System
+from .deck import CardState, Trial
+from .results import Budget
+from ..contact import tangent_of
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Scheme:
+    """An integrator and its energy-budget quadrature: ``midpoint`` evaluates the work at
+    the step's midpoint, otherwise at its end, with the scheme's own loss booked as
+    ``numerical``."""
+
+    integrator: Integrator
+    midpoint: bool
+
+    def point(self, s0: State, s1: State, v_start: Array) -> tuple[float, Array, Array]:
+        """Time (s), positions (m) and velocities (m/s) at which the step's work is taken."""
+        if self.midpoint:
+            return (0.5 * (s0.t + s1.t), 0.5 * (s0.positions + s1.positions),
+                    0.5 * (v_start + s1.velocities))
+        return s1.t, s1.positions, s1.velocities
+
+
+def make_scheme(name: str, model) -> Scheme:
+    """The scheme of integrator ``name`` with the scene's material damping; no halving
+    inside the integrator: the scene halves whole steps, so the books see every step."""
+    integ = make_damped_integrator(name, model.axial_damping, max_halvings=0,
+                                   beta_bend=model.bending_damping)
+    return Scheme(integ, name == "energy-midpoint")
+
+
+class Books:
+    """Books the steps of the deck's cards into their :class:`Budget`.
+
+    Parameters
+    ----------
+    world : the :class:`~debspring.spring.world.World`.
+    """
+
+    def __init__(self, world) -> None:
+        self.world = world
+        self.beam = world.beam
+        self.model = world.scene.model
+
+    def energies(self, budget: Budget, state: State) -> None:
+        """Refresh the state energies of ``budget`` (J) from ``state``."""
+        m = self.beam.masses
+        sc = self.world.scene
+        budget.kinetic = 0.5 * float(np.einsum("n,na,na->", m, state.velocities, state.velocities))
+        budget.elastic = self.beam.energy(state.positions)
+        budget.gravitational = sc.flight.gravity * float(
+            m @ (state.positions[:, 1] - sc.flight.ground_height))
+
+    def curvature_term(self, q0: Array, q1: Array) -> float:
+        """grad U(q1) . (q1 - q0) - (U(q1) - U(q0)), J: the part of implicit Euler's energy
+        loss that the elastic energy's curvature along the step makes. Non-negative where U
+        is convex along the step; a card turning far in one step (a hard landing) makes
+        it negative, and the step is then too long."""
+        grad = self.beam.evaluate(q1, False).gradient
+        du = self.beam.energy(q1) - self.beam.energy(q0)
+        return float(grad @ (q1 - q0).ravel()) - du
+
+    def account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
+                reaction: Array, dt: float, scheme: Scheme, hand_forces=(),
+                trial: Trial | None = None, curvature: float | None = None) -> None:
+        """Add the step's work of every force to ``budget`` and refresh its energies
+        (``curvature``: the step's :meth:`curvature_term`, where already computed)."""
+        t, q, v = scheme.point(s0, s1, v_start)
+        m = system.masses
+        if not scheme.midpoint:
+            dv = s1.velocities - v_start
+            if curvature is None:
+                curvature = self.curvature_term(s0.positions, s1.positions)
+            budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + curvature
+
+        def work(force: Array) -> float:
+            return dt * float(np.einsum("na,na->", force, v))
+
+        for f in hand_forces:
+            budget.hand += work(f.evaluate(t, q, v, m).force)
+        budget.drag -= work(self.world.drag.evaluate(t, q, v, m).force)
+        for f in system.forces:
+            if isinstance(f, ViscousDamping):
+                budget.damping -= work(f.evaluate(t, q, v, m).force)
+        if self.model.axial_damping > 0.0 or self.model.bending_damping > 0.0:
+            budget.damping -= work(dashpot_force(self.beam, q, v, self.model.axial_damping,
+                                                 self.model.bending_damping))
+        if trial is None:
+            budget.hand += work(reaction)      # the fingers and the roller (no work when held)
+        else:
+            self._contacts(budget, trial, reaction, dt, v, work)
+        self.energies(budget, s1)
+
+    @staticmethod
+    def _contacts(budget: Budget, trial: Trial, reaction: Array, dt: float, v: Array,
+                  work) -> None:
+        """The obstacles' normal and friction work, and the hand's through its rows."""
+        parts = trial.contacts.split_reaction(reaction)
+        held = np.zeros(len(v), bool)
+        for key, st in trial.contacts.states.items():
+            act = st.active
+            held |= act
+            n = st.normal
+            t = tangent_of(n)
+            rn, rt = parts[key]
+            budget.contact -= dt * float(np.sum(rn[act] * np.einsum("na,na->n", n, v)[act]))
+            budget.friction -= dt * float(np.sum(rt[act] * np.einsum("na,na->n", t, v)[act]))
+        for f in trial.friction_force.values():
+            budget.friction -= work(f)
+        # card-card forces (trial.extra) are booked by exchange(); base constraints
+        # (fingers and roller of a held card): their reaction on nodes without contacts
+        budget.hand += work(np.where(held[:, None], 0.0, reaction))
+        budget.contact -= trial.reset_normal
+
+    @staticmethod
+    def contact_work(moving: list[CardState], trials: dict[int, Trial],
+                     dt: float) -> dict[int, tuple[float, float, float]]:
+        """The work (J) of the card-card forces of a step on each card they acted on: of
+        the normal forces, of friction, and of the plastic reset of its start velocity."""
+        start = {c.index: c.state for c in moving}
+        pool = [k for k, tr in trials.items() if np.any(tr.extra[0]) or np.any(tr.extra[1])
+                or tr.card_reset != 0.0]
+        work = {}
+        for k in pool:
+            tr = trials[k]
+            _, _, v = tr.scheme.point(start[k], tr.state, tr.v_start)
+            en, et = tr.extra
+            work[k] = (dt * float(np.einsum("na,na->", en, v)),
+                       dt * float(np.einsum("na,na->", et, v)), tr.card_reset)
+        return work
+
+    @staticmethod
+    def exchange(moving: list[CardState], work: dict[int, tuple[float, float, float]]) -> None:
+        """Book the card-card contact forces (their ``work`` on each card): what they do on
+        each card is energy moved between cards (``exchange``), less an equal share of what
+        they dissipate overall (``contact``: the plastic normal impacts; ``friction``)."""
+        pool = list(work)
+        budgets = {c.index: c.summary.budget for c in moving}
+        for part, name in ((0, "contact"), (1, "friction"), (2, "contact")):
+            lost = -sum(w[part] for w in work.values())
+            for k in pool:
+                b = budgets[k]
+                b.exchange += work[k][part] + lost / len(pool)
+                setattr(b, name, getattr(b, name) + lost / len(pool))
+
+    def settle(self, c: CardState, mechanism: str) -> None:
+        """A card put to sleep loses its last (small) kinetic energy to ``mechanism``."""
+        b = c.summary.budget
+        before = b.kinetic
+        self.energies(b, c.state)
+        setattr(b, mechanism, getattr(b, mechanism) + before - b.kinetic)
+
+    @staticmethod
+    def deck_totals(cards: list[CardState], columns) -> list[float]:
+        """The deck's sum of each budget entry named in ``columns``, J."""
+        b = [c.summary.budget for c in cards]
+        return [sum(getattr(x, k) for x in b) for k in columns]

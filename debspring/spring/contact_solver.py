@@ -1,0 +1,293 @@
+"""The contact solver: one step of a set of moving cards against their obstacles and each
+other, with every contact (floor, thumb, stack, card-card) consistent at its end.
+
+:class:`ContactSolver` is the interface the scene steps through. Its implementation here is
+the paper's: obstacles by mass modification (Baraff & Witkin 1998, sec. 5; paper Algorithm
+1), card-card contact as node-to-segment rows of one joint Newton solve with Lagrange
+multipliers and exact Coulomb stick/slip (:mod:`debspring.coupling`), the active sets of
+both iterated to consistency within the step (Wriggers 2006, ch. 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import coupling
+from ..contact import ContactSet, impact_reset
+from ..errors import ConvergenceError
+from ..system import State, System
+from .budget import Scheme
+from .deck import FLIGHT, HELD, CardState, Deck, Trial, components, touching
+from .obstacles import Obstacles
+from .world import World
+
+Array = NDArray[np.float64]
+
+#: Compliance of card-card contact, m/N: a contact pressed with 1 N ends 1 um deep.
+CONTACT_COMPLIANCE = 1e-7
+#: Passes of the active sets (obstacles and cards) within one step.
+ACTIVE_SET_ITERATIONS = 16
+
+
+@dataclass
+class StepOutcome:
+    """A solved step: the trials and systems by deck index, the card-card contacts at its
+    end, and the impact loads (N) on still cards by (still card, moving card)."""
+
+    trials: dict[int, Trial]
+    systems: dict[int, System]
+    links: coupling.CardContacts
+    impact: dict[tuple[int, int], Array]
+
+
+class ContactSolver(Protocol):
+    """Steps moving cards with their contacts; raises ConvergenceError to have the step
+    halved."""
+
+    def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
+             fixed: dict[int, Array]) -> StepOutcome: ...
+
+
+def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
+              fixed=()) -> list[tuple[int, int]]:
+    """Ordered pairs (a, b) of moving cards, and of a moving card with a ``fixed`` card,
+    whose boxes overlap within ``margin`` (m), every pair at once."""
+    others = list(moving) + [k for k in fixed if k not in moving]
+    if len(others) < 2:
+        return []
+    q = [positions[k] for k in others]
+    lo = np.array([p.min(axis=0) for p in q])
+    hi = np.array([p.max(axis=0) for p in q])
+    meet = np.all((lo[:, None] <= hi[None, :] + margin) & (lo[None, :] <= hi[:, None] + margin),
+                  axis=2)
+    meet[len(moving):] = False                       # pairs start with a moving card
+    rows, cols = np.nonzero(np.triu(meet, 1))
+    out = []
+    for x, y in zip(rows.tolist(), cols.tolist()):
+        out += [(others[x], others[y]), (others[y], others[x])]
+    return out
+
+
+class MassModificationContact:
+    """The paper's contact: mass modification for obstacles, joint rows between cards.
+
+    Parameters
+    ----------
+    world, deck, obstacles : the run's
+    flying, settling : schemes of a card in the air and of one touching the floor or a card
+    """
+
+    def __init__(self, world: World, deck: Deck, obstacles: Obstacles, flying: Scheme,
+                 settling: Scheme) -> None:
+        self.world, self.deck, self.obstacles = world, deck, obstacles
+        self.flying, self.settling = flying, settling
+        self.mu = world.scene.deck.card_friction
+        self.h_c = world.contact_thickness
+
+    def scheme(self, c: CardState) -> Scheme:
+        """Out of the hand, a card touching the floor or another card settles its plastic
+        contacts under implicit Euler (the midpoint rule turns a held node's velocity into
+        +-v from step to step), and a held card pushed by the released one too (the
+        midpoint leaves the stiff modes the push excites ringing)."""
+        touching_now = c.contacts.any_active() or self.deck.touches(c.index)
+        settling = touching_now and (c.landed or c.phase == FLIGHT)
+        if self.flying.midpoint and not settling and c.phase != HELD:
+            return self.flying
+        return self.settling
+
+    def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
+             fixed: dict[int, Array]) -> StepOutcome:
+        """One step of the moving cards (``fixed``: cards asleep in reach, by deck index,
+        their positions; still partners of infinite mass). A pass re-solves only the cards
+        whose contacts changed in the pass before, with every card they touch, each warm
+        started from its last trial."""
+        run = _Passes(self, moving, dt, links, fixed)
+        return run.solve()
+
+
+class _Passes:
+    """The active-set passes of one step (state shared by the passes)."""
+
+    def __init__(self, solver: MassModificationContact, moving: list[CardState], dt: float,
+                 links: coupling.CardContacts, fixed: dict[int, Array]) -> None:
+        self.s, self.dt, self.links, self.fixed = solver, dt, links, fixed
+        self.masses = solver.world.beam.masses
+        self.cards = {c.index: c for c in moving}
+        self.q0 = {**fixed, **{k: c.state.positions for k, c in self.cards.items()}}
+        self.still_v = {k: np.zeros_like(p) for k, p in fixed.items()}
+        self.still_w = {k: np.zeros((len(p), 2, 2)) for k, p in fixed.items()}
+        self.impact: dict[tuple[int, int], Array] = {}
+        self.obs = {k: solver.obstacles.for_card(c) for k, c in self.cards.items()}
+        self.sets = {}
+        for k, c in self.cards.items():
+            cs = c.contacts.copy()
+            cs.drop([key for key in cs.states if key not in self.obs[k]])
+            cs.prepare(self.obs[k], self.q0[k], dt)
+            cs.begin_step()
+            self.sets[k] = cs
+        self.info, self.starts, self.v_reset, self.systems, self.steps = {}, {}, {}, {}, {}
+        self.used, self.v_eval = {}, {}
+        self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
+        self.warm: dict[int, Array] = {}
+        self.let_go: set = set()
+
+    def solve(self) -> StepOutcome:
+        dirty = set(self.cards)
+        resolved = False
+        for _ in range(ACTIVE_SET_ITERATIONS):
+            changed = self._pass(dirty)
+            if not changed:
+                resolved = True
+                break
+            dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
+                                  if changed & set(g)))
+        trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}
+        return StepOutcome(trials, self.systems, self.links, self.impact)
+
+    def _pass(self, dirty: set[int]) -> set[int]:
+        """Solve the ``dirty`` cards once; return the cards whose contacts changed."""
+        weights = {}
+        for k in dirty:
+            c, cs = self.cards[k], self.sets[k]
+            cons = cs.constraints(c.base, self.obs[k])
+            v_start, de_n = impact_reset(c.state.velocities, cs, self.masses, self.obs[k])
+            self.starts[k] = v_start
+            weights[k] = cons.weights(self.masses)
+            scheme = self.s.scheme(c)
+            friction = cs.friction(self.obs[k], v_start if scheme.midpoint else None)
+            self.info[k] = (cons, de_n, scheme, friction)
+        own = self.links.take(touching(self.links, dirty)) if len(self.links) else self.links
+        kicks = np.zeros(len(own))
+        reset = coupling.plastic_reset({k: self.starts[k] for k in dirty},
+                                       {**weights, **self.still_w}, own, self.q0, self.s.h_c,
+                                       self.dt, self.fixed, kicks)
+        self.v_reset.update({k: reset[k] for k in dirty})
+        self._impact_on_fixed(own, kicks, dirty)
+        problems = {}
+        for k in dirty:
+            c = self.cards[k]
+            cons, de_n, scheme, friction = self.info[k]
+            w = self.s.world
+            self.systems[k] = System(w.beam, w.forces(c.hand, c.damping) + list(friction.values()))
+            start = State(c.state.t, self.q0[k], self.v_reset[k], c.state.previous)
+            problems[k] = scheme.integrator.problem(self.systems[k], start, self.dt, cons)
+        self._solve_components(problems)
+        return self._update(dirty)
+
+    def _update(self, dirty: set[int]) -> set[int]:
+        """Obstacles: join / leave / friction loads, per card; cards: the multipliers' signs
+        and Coulomb's cone, then new penetrations."""
+        changed: set[int] = set()
+        for k in dirty:
+            cons, de_n, scheme, friction = self.info[k]
+            s1 = self.steps[k].state
+            impulse = self.masses[:, None] * (self.starts[k] - self.cards[k].state.velocities) / self.dt
+            v_mean = 0.5 * (self.v_reset[k] + s1.velocities) if scheme.midpoint else s1.velocities
+            self.v_eval[k] = v_mean
+            self.used[k] = self.sets[k].copy()
+            upd = self.sets[k].update(self.obs[k], self.q0[k], self.starts[k], s1.positions,
+                                      s1.velocities, self.steps[k].reaction + impulse, self.dt,
+                                      v_mean)
+            if upd.changed or upd.friction_change >= 5e-2:
+                changed.add(k)
+        if len(self.links):
+            _, slip = coupling.relative_velocity(self.links, {**self.still_v, **self.v_eval})
+            before = self.links
+            self.links, moved = coupling.apply_rules(self.links, self.s.mu, slip, self.let_go)
+            changed.update(before.a[moved].tolist() + before.b[moved].tolist())
+        q1 = {**self.fixed, **{k: s.state.positions for k, s in self.steps.items()}}
+        for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed):
+            if a not in dirty and b not in dirty:
+                continue   # neither moved since the last pass: nothing new between them
+            new = coupling.detect(a, b, self.q0, q1, self.s.h_c, self.links)
+            if len(new):
+                self.links = self.links.join(new)
+                changed.update((a, b))
+                if a in self.sets:
+                    self._lift_off_ground(self.sets[a], new)
+        return changed
+
+    def _trial(self, k: int, c: CardState, resolved: bool) -> Trial:
+        cons, de_n, scheme, friction = self.info[k]
+        s1 = self.steps[k].state
+        t, q, v = scheme.point(c.state, s1, self.v_reset[k])
+        ff = {key: f.evaluate(t, q, v, self.masses).force for key, f in friction.items()}
+        zero = np.zeros_like(q)
+        extra = (self.joint["normal"].get(k, zero), self.joint["tangential"].get(k, zero))
+        impulse = self.masses[:, None] * (self.starts[k] - c.state.velocities) / self.dt
+        # the books use the contacts the step was solved with; the next step starts from
+        # the updated ones
+        tr = Trial(s1, self.used[k], self.steps[k].reaction, self.v_reset[k], de_n, friction, ff,
+                   extra, resolved, impulse, scheme, next_contacts=self.sets[k])
+        m = self.masses
+        tr.card_reset = 0.5 * float(np.einsum("n,na,na->", m, self.v_reset[k], self.v_reset[k])
+                                    - np.einsum("n,na,na->", m, self.starts[k], self.starts[k]))
+        return tr
+
+    def _impact_on_fixed(self, links: coupling.CardContacts, kicks: Array, dirty) -> None:
+        """Record the force (N, 2) that the impact impulses ``kicks`` of a pass (N s, one
+        per contact of ``links``, along its normal) put on each fixed card, over dt, by
+        (fixed card, moving card)."""
+        for key in [key for key in self.impact if key[1] in dirty]:
+            del self.impact[key]
+        for k in self.fixed:
+            for side, other in ((links.a, links.b), (links.b, links.a)):
+                mine = side == k
+                sign = 1.0 if side is links.a else -1.0
+                for m in set(other[mine].tolist()):
+                    sel = mine & (other == m)
+                    f = sign * (kicks[sel][:, None] * links.normal[sel]).sum(axis=0) / self.dt
+                    self.impact[(k, m)] = self.impact.get((k, m), np.zeros(2)) + f
+
+    def _lift_off_ground(self, contacts: ContactSet, new: coupling.CardContacts) -> None:
+        """A node that lands on another card is held by that card, not by the ground under
+        it: the ground contact it joined in the same trial (through the card) is dropped."""
+        g = contacts.states.get("ground")
+        if g is None:
+            return
+        up = new.normal @ self.s.world.ground.normal > 0.7
+        g.mode[new.node[up]] = 0
+
+    def _solve_components(self, problems: dict) -> None:
+        """Solve the cards of ``problems``: every set joined by contacts together (with the
+        fixed cards they touch), lone cards alone, each from its warm start; raise
+        ConvergenceError (the step is halved) when a solve fails."""
+        options = self.s.flying.integrator.newton_options
+        links = self.links
+        for group in components(sorted(problems), links):
+            mask = touching(links, group) if len(links) else np.zeros(0, bool)
+            if len(group) == 1 and not mask.any():
+                self._solve_alone(group[0], problems[group[0]], options)
+                continue
+            sub = links.take(mask)
+            sol = coupling.joint_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
+                                       compliance=CONTACT_COMPLIANCE,
+                                       start={k: self.warm[k] for k in group if k in self.warm},
+                                       fixed=self.fixed)
+            if sol is None:
+                p = problems[group[0]]
+                raise ConvergenceError(f"the joint step of cards {group} did not converge",
+                                       time=p.state.t, dt=p.dt, residual=float("inf"))
+            for k in group:
+                self.steps[k] = problems[k].finish(sol.x[k], sol.iterations)
+                self.warm[k] = sol.x[k]
+                self.joint["normal"][k] = sol.normal[k]
+                self.joint["tangential"][k] = sol.tangential[k]
+            coupling.store_forces(sub, self.s.mu, sol.force)
+            links.force_n[mask] = sub.force_n
+            links.force_t[mask] = sub.force_t
+
+    def _solve_alone(self, k: int, p, options) -> None:
+        p.extra = None
+        step, residual = p.solve(options, self.warm.get(k))
+        if step is None:
+            raise ConvergenceError("a card's step did not converge", time=p.state.t,
+                                   dt=p.dt, residual=residual)
+        self.steps[k] = step
+        self.warm[k] = step.state.velocities.ravel()
+        self.joint["normal"].pop(k, None)
+        self.joint["tangential"].pop(k, None)

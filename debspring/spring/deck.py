@@ -1,0 +1,147 @@
+"""The deck: each card's state and phase, and the shared state of the run (the card-card
+contacts, the world's time, the counters).
+
+A card's phases (paper sec. 2.2): ``held`` in the hand (phase I; a held card is still, or
+``awake`` when the released card in front pushes it), ``release`` (phase II, against the
+thumb and the stack), ``flight`` (phase III, in the air and sliding on the floor or the
+pile) and ``rest``: asleep, a still contact partner of infinite mass that costs nothing
+per step until a load on it or an impact wakes it (:mod:`.sleeping`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import coupling
+from ..beam import DiscreteBeam
+from ..constraints import Constraints
+from ..contact import ContactSet
+from ..hand import PDHand
+from ..system import State
+from .results import CardSummary
+
+Array = NDArray[np.float64]
+
+#: Phases of a card.
+HELD, RELEASE, FLIGHT, REST = "held", "release", "flight", "rest"
+#: Phase numbers of the frames and the summary (0: at rest).
+PHASE_NUMBER = {HELD: 1, RELEASE: 2, FLIGHT: 3, REST: 3}
+
+
+@dataclass
+class CardState:
+    """One card of the deck: its beam, state (positions m, velocities m/s), phase and the
+    constraints, hand and contacts that act on it."""
+
+    index: int
+    beam: DiscreteBeam
+    state: State
+    phase: str
+    base: Constraints
+    hand: PDHand | None
+    damping: float
+    contacts: ContactSet
+    summary: CardSummary
+    stack_key: str | None
+    awake: bool = False
+    landed: bool = False
+    quiet_since: float | None = None      # release: no hand contact since; flight: slow since
+    unbalanced: float = np.inf            # N, largest m |dv| / dt of the last step
+
+    @property
+    def moving(self) -> bool:
+        """Whether the card is stepped (released, in flight, or a held card pushed)."""
+        return self.phase in (RELEASE, FLIGHT) or self.awake
+
+    def at(self, t: float) -> None:
+        """Carry time ``t`` (s) without moving (a still card keeps the world's time)."""
+        self.state = State(t, self.state.positions, self.state.velocities, self.state.previous)
+
+    def top_speed(self) -> float:
+        """Speed of the card's fastest node, m/s."""
+        return float(np.max(np.linalg.norm(self.state.velocities, axis=1)))
+
+    def kinetic_energy(self) -> float:
+        """1/2 sum m_i |v_i|^2, J."""
+        v = self.state.velocities
+        return 0.5 * float(np.einsum("n,na,na->", self.beam.masses, v, v))
+
+
+@dataclass
+class Trial:
+    """A trial step of one card: its end state and what the books need of it."""
+
+    state: State
+    contacts: ContactSet
+    reaction: Array
+    v_start: Array
+    reset_normal: float
+    friction: dict[str, Any]
+    friction_force: dict[str, Array]
+    extra: tuple[Array, Array]
+    resolved: bool
+    impulse: Array
+    scheme: Any = None         # the budget.Scheme it was stepped with
+    card_reset: float = 0.0    # J, kinetic energy change of the card-card impact reset
+    next_contacts: ContactSet | None = None
+
+
+@dataclass
+class Deck:
+    """The shared state of a run: the cards, their card-card contacts, the world's time (s),
+    and the counters of the summary."""
+
+    cards: list[CardState]
+    links: coupling.CardContacts = field(default_factory=coupling.CardContacts.empty)
+    time: float = 0.0
+    stats: dict[str, float] = field(default_factory=lambda: {
+        "steps": 0, "unresolved": 0, "deep": 0, "pen_ground": 0.0, "pen_card": 0.0,
+        "card_steps": 0, "slept": 0})
+
+    def moving(self) -> list[CardState]:
+        return [c for c in self.cards if c.moving]
+
+    def touches(self, i: int, j: int | None = None) -> bool:
+        """Whether card i is in contact with card j (None: with any card)."""
+        a, b = self.links.a, self.links.b
+        if j is None:
+            return bool(np.any((a == i) | (b == i)))
+        return bool(np.any(((a == i) & (b == j)) | ((a == j) & (b == i))))
+
+
+def touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:
+    """Contacts with a card of ``group`` on either side."""
+    members = list(group)
+    if not len(links) or not members:
+        return np.zeros(len(links), bool)
+    inside = np.zeros(max(int(links.a.max()), int(links.b.max()), max(members)) + 1, bool)
+    inside[members] = True
+    return inside[links.a] | inside[links.b]
+
+
+def groups(cards: list[int], pairs) -> list[list[int]]:
+    """The cards (deck indices) in sets joined by ``pairs`` (a, b) (union-find; pairs
+    with a card not in ``cards`` are ignored)."""
+    parent = {k: k for k in cards}
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    for a, b in pairs:
+        if a in parent and b in parent:
+            parent[root(a)] = root(b)
+    out: dict[int, list[int]] = {}
+    for k in cards:
+        out.setdefault(root(k), []).append(k)
+    return list(out.values())
+
+
+def components(cards: list[int], links: coupling.CardContacts) -> list[list[int]]:
+    """The cards (deck indices) in islands joined by card-card contacts."""
+    return groups(cards, zip(links.a.tolist(), links.b.tolist()))

@@ -1,0 +1,83 @@
+"""What a run keeps: the frames (every ``output.frame_interval``), the deck's energy totals
+at every world step, the deepest penetrations, and the result built from them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .budget import Books
+from .deck import HELD, PHASE_NUMBER, REST, Deck
+from .results import PhaseOne, SpringResult
+from .world import World, boxes_meet, gap
+
+
+class Recorder:
+    """Keeps frames and energies of the deck; ``frame_callback`` (time s, positions
+    (C, N, 2) m, phases (C,), faces) is called at every frame (the VTK writer).
+
+    Parameters
+    ----------
+    world, deck : the run's
+    frame_callback : callable or None
+    """
+
+    def __init__(self, world: World, deck: Deck, frame_callback=None) -> None:
+        self.world, self.deck, self.callback = world, deck, frame_callback
+        self.frames_t: list[float] = []
+        self.frames_q: list[np.ndarray] = []
+        self.frames_p: list[np.ndarray] = []
+        self.energy_t: list[float] = []
+        self.energy: list[list[float]] = []
+        self.next_frame = deck.time
+
+    def record(self, force: bool = False) -> None:
+        """The step's energies and penetrations; a frame when one is due (or ``force``)."""
+        t = self.deck.time
+        cards = self.deck.cards
+        self.energy_t.append(t)
+        self.energy.append(Books.deck_totals(cards, SpringResult.ENERGY_COLUMNS))
+        self._penetration()
+        if t + 1e-12 >= self.next_frame or force:
+            q = np.array([c.state.positions for c in cards])
+            ph = np.array([0 if c.phase == REST else PHASE_NUMBER[c.phase] for c in cards])
+            self.frames_t.append(t)
+            self.frames_q.append(q)
+            self.frames_p.append(ph)
+            if self.callback is not None:
+                self.callback(t, q, ph, [c.summary.face for c in cards])
+            self.next_frame += self.world.scene.output.frame_interval
+
+    def finish(self) -> None:
+        """A last frame at the deck's time, if the last one is older."""
+        if not self.frames_t or self.frames_t[-1] < self.deck.time:
+            self.record(force=True)
+
+    def _penetration(self) -> None:
+        stats = self.deck.stats
+        cards = self.deck.cards
+        floor = self.world.scene.flight.ground_height + 0.5 * self.world.thickness
+        low = min(float(np.min(c.state.positions[:, 1])) for c in cards)
+        stats["pen_ground"] = max(stats["pen_ground"], floor - low, 0.0)
+        h = self.world.contact_thickness
+        worst = np.inf
+        for c in cards:
+            if c.phase == HELD and not c.awake:
+                continue
+            q = c.state.positions
+            for o in cards:
+                p = o.state.positions
+                if o.index != c.index and boxes_meet(p, q, h):
+                    worst = min(worst, gap(q, p, h))
+        if np.isfinite(worst):
+            stats["pen_card"] = max(stats["pen_card"], -worst, 0.0)
+
+    def result(self, phase_one: PhaseOne, status: str, message: str, phase: str = "") -> SpringResult:
+        """The run's :class:`SpringResult` as it stands."""
+        s = self.deck.stats
+        return SpringResult(self.world.scene, np.array(self.frames_t), np.array(self.frames_q),
+                            np.array(self.frames_p), [c.summary for c in self.deck.cards],
+                            phase_one, np.array(self.energy_t), np.array(self.energy),
+                            s["pen_ground"], s["pen_card"], int(s["steps"]), status, message,
+                            unresolved_steps=int(s["unresolved"]), deep_contact_steps=int(s["deep"]),
+                            card_steps=int(s["card_steps"]), slept_card_steps=int(s["slept"]),
+                            phase=phase)

@@ -1,0 +1,151 @@
+"""One accepted step of a cluster of moving cards, and the checks that accept it.
+
+A step is taken by the contact solver. The sleeping cards it runs into, or loads more than
+their support holds, wake, join the cluster, and the step is taken again. It is then
+accepted, or halved (a ConvergenceError the scheduler catches) where
+
+* its active sets did not reach consistency within the solver's passes;
+* the mid-lines of two cards end crossed and did not at its start (a segment passed
+  through the other card between its nodes, where no contact row could see it);
+* an implicit Euler step creates energy through the curvature of the elastic energy along
+  it (a card turned far in one step: IE_ENERGY_SLACK);
+* card-card contacts do net work on the cards (CONTACT_ENERGY_SLACK);
+* a card-card contact ends deeper than CONTACT_TOLERANCE (or, where it started deeper,
+  deeper than at its start: halving does not change a depth that other rows squeeze in).
+
+At the smallest step (MAX_HALVINGS) the run goes on and the step is counted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import coupling
+from ..errors import ConvergenceError
+from .budget import Books
+from .contact_solver import ContactSolver, StepOutcome, box_pairs
+from .deck import CardState, Deck, touching
+from .sleeping import Sleeping
+from .world import World
+
+#: How often a world step is split in two at most.
+MAX_HALVINGS = 6
+#: Largest depth (m) a card-card contact may end a step with before it is halved.
+CONTACT_TOLERANCE = 5e-6
+#: How much deeper (m) than at its start a contact that started deeper may end.
+DEEPER = 1e-6
+#: Energy (J) an implicit Euler step may create through the curvature of the elastic
+#: energy along it before it is halved: 1e-3 of a card's spring energy (~10 mJ).
+IE_ENERGY_SLACK = 1e-5
+#: Work (J) card-card contacts may do on the cards of a step before it is halved: plastic
+#: impacts and friction only take energy, and what the gap-closing rows put back is of
+#: order 1e-9 J.
+CONTACT_ENERGY_SLACK = 1e-6
+
+
+class ClusterStep:
+    """Steps a cluster of moving cards once, accepts or rejects the step and books it.
+
+    Parameters
+    ----------
+    world, deck, books, sleeping : the run's
+    solver : the ContactSolver
+    """
+
+    def __init__(self, world: World, deck: Deck, books: Books, sleeping: Sleeping,
+                 solver: ContactSolver) -> None:
+        self.world, self.deck, self.books = world, deck, books
+        self.sleeping, self.solver = sleeping, solver
+        self.h_c = world.contact_thickness
+
+    def take(self, members: set[int], dt: float, depth: int) -> None:
+        """Step the moving cards ``members`` (deck indices, grown by the cards it wakes) by
+        ``dt`` (s) at halving level ``depth``; raise ConvergenceError to have it halved."""
+        cards = self.deck.cards
+        for _ in range(len(cards)):
+            moving = [cards[k] for k in sorted(members)]
+            fixed = self.sleeping.asleep_near(moving, dt)
+            idx = set(members)
+            q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
+            links = self.deck.links
+            if len(links):
+                links = links.take(links.involving(idx | set(fixed)) & touching(links, idx))
+            links = coupling.refresh(links, q0, self.h_c)
+            start_depth = coupling.depth(links, q0, self.h_c)
+            out = self.solver.step(moving, dt, links, fixed)
+            woke = self.sleeping.wake_touched(out.trials) | \
+                self.sleeping.wake_loaded(out.links, out.impact, dt)
+            if not woke:
+                break
+            members |= woke
+        q1 = {**fixed, **{k: tr.state.positions for k, tr in out.trials.items()}}
+        curvature, work = self._accept(moving, out, q0, q1, fixed, start_depth, dt, depth)
+        self._commit(members, moving, out, curvature, work, dt)
+
+    def _accept(self, moving: list[CardState], out: StepOutcome, q0, q1, fixed, start_depth: float,
+                dt: float, depth: int) -> tuple[dict[int, float], dict]:
+        """Raise ConvergenceError where the step must be halved (module docstring); return
+        the implicit Euler curvature terms and the card-card contact work for the books."""
+        last = depth >= MAX_HALVINGS
+        t = moving[0].state.t
+        if not all(tr.resolved for tr in out.trials.values()):
+            if not last:
+                raise ConvergenceError("the contact active sets did not settle within the step",
+                                       time=t, dt=dt, residual=float("inf"))
+            self.deck.stats["unresolved"] += 1
+        self._check_crossing(moving, q0, q1, fixed, dt, last)
+        curvature = {c.index: self.books.curvature_term(c.state.positions,
+                                                         out.trials[c.index].state.positions)
+                     for c in moving if not out.trials[c.index].scheme.midpoint}
+        for k, term in curvature.items():
+            if term < -IE_ENERGY_SLACK and not last:
+                raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
+                                       time=t, dt=dt, residual=-term)
+        work = self.books.contact_work(moving, out.trials, dt)
+        made = sum(sum(w) for w in work.values())
+        if made > CONTACT_ENERGY_SLACK and not last:
+            raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
+                                   time=t, dt=dt, residual=made)
+        deepest = coupling.depth(out.links, q1, self.h_c)
+        if deepest > max(CONTACT_TOLERANCE, start_depth + DEEPER):
+            if not last:
+                raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
+                                       time=t, dt=dt, residual=deepest)
+            self.deck.stats["deep"] += 1
+        return curvature, work
+
+    def _check_crossing(self, moving: list[CardState], q0, q1, fixed, dt: float,
+                        last: bool) -> None:
+        """Halve a step at whose end the mid-lines of two cards cross and did not at its
+        start (:func:`debspring.coupling.crossing`)."""
+        for a, b in box_pairs([c.index for c in moving], q1, 2.0 * self.h_c, fixed):
+            if a < b and coupling.crossing(q1[a], q1[b]) and not coupling.crossing(q0[a], q0[b]):
+                if not last:
+                    raise ConvergenceError(f"cards {a} and {b} cross",
+                                           time=self.deck.cards[a].state.t, dt=dt,
+                                           residual=float("inf"))
+                self.deck.stats["deep"] += 1
+                return
+
+    def _commit(self, members: set[int], moving: list[CardState], out: StepOutcome,
+                curvature: dict[int, float], work: dict, dt: float) -> None:
+        """Book the accepted step and move the cards to its end."""
+        for c in moving:
+            trial = out.trials[c.index]
+            hand_forces = (c.hand,) if c.hand is not None else ()
+            self.books.account(c.summary.budget, out.systems[c.index], c.state, trial.state,
+                               trial.v_start, trial.reaction, dt, trial.scheme,
+                               hand_forces=hand_forces, trial=trial,
+                               curvature=curvature.get(c.index))
+        self.books.exchange(moving, work)
+        masses = self.world.beam.masses
+        for c in moving:
+            trial = out.trials[c.index]
+            dv = trial.state.velocities - c.state.velocities
+            c.unbalanced = float(np.max(np.linalg.norm(masses[:, None] * dv, axis=1))) / dt
+            c.state = trial.state
+            c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
+        # this cluster's contacts replace its old ones; the other clusters' stay
+        links = self.deck.links
+        kept = links.take(~touching(links, members)) if len(links) else links
+        self.deck.links = kept.join(out.links)
