@@ -107,13 +107,15 @@ def test_hand_and_stack_are_where_the_run_holds_the_cards(one_card):
     top = np.array([first[0, -1, 0], 0.0, first[0, -1, 1]])
     mid = caps[0, 1]
     assert run.phases[0, 0] == 2 and run.phases[-1, 0] in (0, 3)
-    stack_top = first[0, -1] - p["deck"]["spacing"] * front
+    spacing = geometry.spacing(first, p)
+    assert spacing > 0
+    stack_top = first[0, -1] - spacing * front
     assert abs(np.linalg.norm(mid[:3] - np.array([stack_top[0], 0, stack_top[1]])) - mid[6]) <= 1e-12
     assert np.linalg.norm(mid[:3] - top) > mid[6]
     # the frozen stack: the card's shape shifted back one spacing, fitted with degree 6;
     # every shifted node lies within 0.2 mm of the fitted curve (0.02 mm measured)
     stack = geometry.stack_curves(first, p, samples=2001)[0]
-    behind = first[-1] - p["deck"]["spacing"] * front
+    behind = first[-1] - spacing * front
     gaps = np.min(np.linalg.norm(behind[:, None] - stack[None], axis=2), axis=1)
     assert np.max(gaps) <= 2e-4
 
@@ -279,3 +281,25 @@ def test_browser_opens_a_run_that_stopped_early_and_says_so(tmp_path):
     assert "debspring-viewer ready frame=0" in console
     notes = re.search(r'<div id="notes">(.*?)</div></header>', dom, re.S).group(1)
     assert "This run stopped early" in notes and "wall-clock limit" in notes
+
+
+def test_view_of_a_killed_run_needs_the_scene_and_says_so(one_card, tmp_path, capsys):
+    import shutil
+    _, out = one_card
+    killed = tmp_path / "killed"
+    shutil.copytree(out, killed)
+    (killed / "summary.json").unlink()
+    assert main(["view", str(killed)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no summary.json" in err and "--scene" in err
+    assert main(["view", str(killed), "--scene", "quick"]) == 0
+    data = payload_of((killed / "viewer.html").read_text(encoding="utf-8"))
+    assert any("did not finish" in n for n in data["notes"]) and data["table"]["rows"] == []
+
+
+def test_a_spacing_left_to_the_engine_is_read_from_the_frames():
+    run = synthetic(3, 4)                 # cards 5e-4 m apart along x (tilt 0)
+    run.params["deck"]["spacing"] = 0.0
+    assert abs(geometry.spacing(run.positions[0], run.params) - 5e-4) <= 1e-15
+    run.params["deck"]["spacing"] = 7e-4  # where the parameters give it, it is theirs
+    assert geometry.spacing(run.positions[0], run.params) == 7e-4

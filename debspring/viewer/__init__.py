@@ -21,13 +21,14 @@ __all__ = ["build_viewer", "load_run", "RunData", "ViewerError", "VIEWER_NAME"]
 VIEWER_NAME = "viewer.html"
 
 
-def build_viewer(directory: str | Path, path: str | Path | None = None) -> Path:
+def build_viewer(directory: str | Path, path: str | Path | None = None, scene=None) -> Path:
     """Write the viewer page of the run in ``directory``.
 
     Parameters
     ----------
     directory : a run's output directory (cards.pvd, frames/, summary.json, energy.csv).
     path : the page to write (default ``directory/viewer.html``).
+    scene : the Scene that ran, needed only where summary.json is missing (a killed run).
 
     Returns
     -------
@@ -38,5 +39,5 @@ def build_viewer(directory: str | Path, path: str | Path | None = None) -> Path:
     ViewerError
         (a ValueError) when the directory holds no frames or no summary.json.
     """
-    run = load_run(directory)
+    run = load_run(directory, scene)
     return write_page(run_payload(run), path or Path(directory) / VIEWER_NAME)

@@ -61,10 +61,21 @@ def _to3(p: Array, y: float = 0.0) -> Array:
     return out
 
 
-def deck_depth(params: dict[str, Any]) -> float:
-    """Thickness the hand spans behind the front card, m: the simulated cards at
-    ``deck.spacing`` and the rest of the deck drawn behind them."""
-    return float(params["deck"]["n_cards"]) * float(params["deck"]["spacing"]) + DECK_DEPTH
+#: Spacing drawn for a one-card run whose parameters leave it to the engine (0), m: the
+#: smallest automatic spacing of debspring.spring.world.
+FALLBACK_SPACING = 5e-4
+
+
+def spacing(first: Array, params: dict[str, Any]) -> float:
+    """The deck spacing of the run, m: ``deck.spacing`` where the parameters give it;
+    where they leave it to the engine (0), the distance along f between the first two
+    cards of frame 0 (exact: card k is the front card shifted back k spacings)."""
+    s = float(params["deck"]["spacing"])
+    if s > 0.0:
+        return s
+    if len(first) > 1:
+        return float((first[0, 0] - first[1, 0]) @ hand_frame(params)[1])
+    return FALLBACK_SPACING
 
 
 def fingers(first: Array, positions: Array, phases: Array, params: dict[str, Any]) -> Array:
@@ -79,9 +90,8 @@ def fingers(first: Array, positions: Array, phases: Array, params: dict[str, Any
     """
     axis, front = hand_frame(params)
     held = np.flatnonzero(np.asarray(phases) == HELD)
-    spacing = float(params["deck"]["spacing"])
     # the front-most card still held; with none, the top of the rest of the deck
-    top = positions[held[0], -1] if len(held) else first[-1, -1] - spacing * front
+    top = positions[held[0], -1] if len(held) else first[-1, -1] - spacing(first, params) * front
     r = FINGER_RADIUS
     p0 = top + r * axis                      # the cap rests on the top node
     p1 = first[0, -1] + r * axis - REACH * front
@@ -123,10 +133,9 @@ def stack_curves(first: Array, params: dict[str, Any], samples: int = 41) -> Arr
     if deck["last_stack"] != "frozen" and deck["stack"] != "frozen":
         return np.zeros((0, samples, 2))
     axis, front = hand_frame(params)
-    spacing = float(deck["spacing"])
-    c = len(first)
-    origin = -c * spacing * front            # shift of the hand position behind the last card
-    behind = first[-1] - spacing * front
+    s = spacing(first, params)
+    origin = -len(first) * s * front         # the shift of the hand position behind the last card
+    behind = first[-1] - s * front
     curve = PolynomialCurve.fit("stack", behind, origin, axis, front, int(deck["stack_degree"]))
     lo, hi = curve.w_range
     line = curve.curve(np.linspace(lo, hi, samples))

@@ -88,14 +88,20 @@ def _read_energy(path: Path) -> tuple[list[str], Array]:
     return rows[0], np.array(rows[1:], float)
 
 
-def load_run(directory: str | Path) -> RunData:
+def load_run(directory: str | Path, scene=None) -> RunData:
     """Read a run's output directory.
+
+    Parameters
+    ----------
+    directory : the output directory.
+    scene : the Scene that ran, for a run that did not write summary.json (it was
+        killed): its parameters say what the cards, the hand and the floor are.
 
     Raises
     ------
     ViewerError
         When ``directory`` has no ``cards.pvd`` listing frames, a listed frame is missing,
-        or neither summary.json nor a scene is there to say what the cards are.
+        or neither summary.json nor ``scene`` says what the cards are.
     """
     d = Path(directory)
     pvd = d / "cards.pvd"
@@ -108,10 +114,15 @@ def load_run(directory: str | Path) -> RunData:
         raise ViewerError(f"{str(d)!r}: cards.pvd lists {len(missing)} frame files that are not "
                           f"there, the first {missing[0]!r}")
     summary_path = d / "summary.json"
-    if not summary_path.is_file():
+    if summary_path.is_file():
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    elif scene is not None:
+        summary = {"scene": scene.name, "status": "unfinished", "parameters": scene.to_dict(),
+                   "message": "there is no summary.json, the run did not finish writing its "
+                              f"outputs; drawn with the parameters of scene {scene.source}"}
+    else:
         raise ViewerError(f"no summary.json in {str(d)!r}: the scene parameters (card size, hand, "
-                          "floor) are needed to draw the run")
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+                          "floor) are needed to draw the run; give the scene that ran (--scene)")
     params = summary.pop("parameters", None)
     if not params:
         raise ViewerError(f"{str(summary_path)!r} has no 'parameters': not written by debspring spring")
