@@ -6,9 +6,10 @@ with its face on the front (rank in two corners, the suit symbol in the middle, 
 hearts and diamonds) and a back pattern on the back, both drawn with matplotlib. The
 animation plays the run ``output.slow_motion`` times slower than real time at
 ``output.fps``: frames between two saved frames are their linear interpolation. It opens
-on the deck in the hand and ends on the cards at rest, each held for :data:`HOLD` s. The
-camera follows the cards that move (their bounding box, smoothed over
-:data:`CAMERA_SMOOTHING` s of the run). The animation is a GIF (pyvista with Pillow) or an
+on the deck in the hand, held for :data:`HOLD` s, and ends on the cards at rest for
+:data:`END` s while the camera pulls back to the whole scene (the viewer's first view).
+During the motion the camera follows the cards that move (their bounding box, smoothed
+over :data:`CAMERA_SMOOTHING` s of the run). The animation is a GIF (pyvista with Pillow) or an
 MP4 (needs imageio-ffmpeg, the 'video' extra). Rendering needs an OpenGL library on a
 headless machine (Debian: libgl1, libegl1 with libegl-mesa0 and libgl1-mesa-dri, or
 libosmesa6; VTK 9.4+ picks EGL or OSMesa by itself).
@@ -24,8 +25,10 @@ from numpy.typing import NDArray
 from .io import card_surface
 from .viewer import geometry
 
-#: Real time (s) the animation holds its first frame (the deck in the hand) and its last.
+#: Real time (s) the animation holds its first frame (the deck in the hand), and its last
+#: (the cards at rest) while the camera pulls back to the whole scene.
 HOLD = 0.5
+END = 1.0
 #: Simulated time (s) over which the camera's focal point and distance are averaged.
 CAMERA_SMOOTHING = 0.1
 #: Colours of the viewer: the rest of the deck, the hand, the floor.
@@ -96,13 +99,13 @@ def _pyvista():
 def animation_frames(times: NDArray[np.float64], fps: int, slow_motion: float) -> NDArray[np.float64]:
     """Fractional saved-frame positions of the animation frames: ``fps * slow_motion``
     a simulated second from the first saved frame to the last, with HOLD s of real time on
-    the first and the last. Position 2.5 is halfway between saved frames 2 and 3."""
+    the first and END s on the last. Position 2.5 is halfway between saved frames 2 and 3."""
     rate = fps * slow_motion                       # animation frames a simulated second
     n = int(np.floor((times[-1] - times[0]) * rate + 1e-9)) + 1
     t = times[0] + np.arange(n) / rate
     motion = np.interp(t, times, np.arange(len(times), dtype=float))
-    hold = int(round(HOLD * fps))
-    return np.concatenate([np.zeros(hold), motion, np.full(hold, len(times) - 1.0)])
+    return np.concatenate([np.zeros(int(round(HOLD * fps))), motion,
+                           np.full(int(round(END * fps)), len(times) - 1.0)])
 
 
 def interpolate(frames: NDArray[np.float64], pos: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -187,6 +190,14 @@ def render_animation(result, out: Path, filename: str | None = None) -> Path:
     phases = result.phases[np.floor(pos + 1e-9).astype(int)]
     w, h = sc.output.window
     focal, eye = follow_camera(chains, phases, sc.output.fps * sc.output.slow_motion, params, w / h)
+    # the end: from the last follow view back to the whole scene (smoothstep)
+    end = int(round(END * sc.output.fps))
+    if end > 1:
+        whole = geometry.camera(result.positions, params, 25.0, w / h)
+        a = np.linspace(0.0, 1.0, end)
+        a = (a * a * (3.0 - 2.0 * a))[:, None]
+        focal[-end:] = (1 - a) * focal[-end - 1] + a * np.array(whole["target"])
+        eye[-end:] = (1 - a) * eye[-end - 1] + a * np.array(whole["position"])
 
     plotter = pv.Plotter(off_screen=True, window_size=[w, h])
     plotter.set_background("#cfd8e3")

@@ -6,20 +6,20 @@ import math
 import numpy as np
 
 from debspring import load_scene
-from debspring.render import HOLD, animation_frames, follow_camera, interpolate
+from debspring.render import END, HOLD, animation_frames, follow_camera, interpolate
 
 
 def test_slow_motion_gives_fps_times_slow_motion_frames_a_simulated_second():
     times = 0.208 + np.arange(42) / 60.0        # the default scene: 42 frames at 1/60 s
     pos = animation_frames(times, fps=30, slow_motion=4.0)
-    hold = round(HOLD * 30)
-    motion = pos[hold:-hold]
+    hold, end = round(HOLD * 30), round(END * 30)
+    motion = pos[hold:-end]
     assert len(motion) == math.floor(41 / 60 * 120 + 1e-9) + 1 == 83
-    assert len(pos) == 83 + 2 * hold >= 100
-    assert np.all(pos[:hold] == 0) and np.all(pos[-hold:] == 41)
+    assert len(pos) == 83 + hold + end >= 100
+    assert np.all(pos[:hold] == 0) and np.all(pos[-end:] == 41)
     # two animation frames a saved frame: 0, 0.5, 1, ...
     assert np.allclose(np.diff(motion), 0.5)
-    assert len(animation_frames(times, 30, 1.0)) == 41 // 2 + 1 + 2 * hold
+    assert len(animation_frames(times, 30, 1.0)) == 41 // 2 + 1 + hold + end
 
 
 def test_interpolation_is_exact_at_saved_frames_and_linear_between():
