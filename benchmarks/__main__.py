@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,7 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
         from . import scenes
         rep.scenes(scenes.run(quick=args.quick,
                               deck_timeout=args.deck_timeout or scenes.TIMEOUT_DECK))
+    if "plate" in args.only:
+        from . import plate
+        plate.report(out, quick=args.quick)
     rep.finish()
     return 0
 
