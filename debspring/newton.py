@@ -95,7 +95,8 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
     to ``WATCHDOG`` times in a row: with the stiff axial springs of a card the full step
     often overshoots the merit once and then converges quadratically, where a monotone
     Armijo search crawls (Chamberlain et al. 1982, "The watchdog technique"; Nocedal &
-    Wright 2006, sec. 15.6). If the merit has not fallen below the best point by then, the
+    Wright 2006, sec. 15.6). If the merit has not fallen below the best point by then, or a
+    full step reaches a point whose Newton step is not finite (a singular Jacobian), the
     solve returns to that point and backtracks along its Newton direction.
     """
     x = np.array(x0, float)
@@ -113,7 +114,13 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
             return NewtonResult(x, it - 1, norm, True)
         dx = linear_solve(jac, -r, options.linear_solver)
         if not np.all(np.isfinite(dx)):
-            return NewtonResult(x, it, float("nan"), False)
+            if not (options.line_search and stalled):
+                return NewtonResult(x, it, float("nan"), False)
+            # the watchdog's full steps ran into a singular Jacobian: back to the best point
+            x = _backtrack(residual, best[0], best[2], best[1], scale)
+            r, jac = system(x)
+            merit, norm, stalled = _merit(r, scale), _norm(r * scale), 0
+            continue
         if best is None or merit < best[1]:
             best, stalled = (x, merit, dx), 0
         trial = x + dx
