@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from .budget import Books
-from .deck import HELD, PHASE_NUMBER, REST, Deck
+from .deck import PHASE_NUMBER, REST, Deck
 from .results import PhaseOne, SpringResult
-from .world import World, boxes_meet, gap
+from .world import World, boxes, gap, near
 
 
 class Recorder:
@@ -60,14 +60,15 @@ class Recorder:
         stats["pen_ground"] = max(stats["pen_ground"], floor - low, 0.0)
         h = self.world.contact_thickness
         worst = np.inf
+        lo, hi = boxes([c.state.positions for c in cards])
         for c in cards:
-            if c.phase == HELD and not c.awake:
+            # a still card's gaps to other still cards do not change: moving cards only
+            if not c.moving:
                 continue
             q = c.state.positions
-            for o in cards:
-                p = o.state.positions
-                if o.index != c.index and boxes_meet(p, q, h):
-                    worst = min(worst, gap(q, p, h))
+            for k in np.flatnonzero(near(lo, hi, q, h)).tolist():
+                if k != c.index:
+                    worst = min(worst, gap(q, cards[k].state.positions, h))
         if np.isfinite(worst):
             stats["pen_card"] = max(stats["pen_card"], -worst, 0.0)
 

@@ -61,6 +61,11 @@ class CardSpring:
         self.scene, self.wall_limit, self.frame_callback = scene, wall_limit, frame_callback
         self.progress = scene.output.progress if progress is None else progress
         self.world = World(scene)
+        if scene.deck.spacing == 0.0:
+            # the spacing that follows from the bend, in the result's parameters, so that
+            # they give the same run again
+            scene = scene.replace(deck={"spacing": self.world.spacing})
+            self.scene = self.world.scene = scene
         self.books = Books(self.world)
         self.flying = make_scheme(scene.model.integrator, scene.model)
         self.settling = make_scheme(scene.model.landing_integrator, scene.model)
@@ -121,7 +126,8 @@ class CardSpring:
         deck.time = t0
         return frozen
 
-    def _engine(self, deck: Deck, frozen) -> tuple[Scheduler, Events]:
+    def engine(self, deck: Deck, frozen) -> tuple[Scheduler, Events]:
+        """The stepping machinery of ``deck`` (``frozen``: deck index -> frozen stack)."""
         w = self.world
         sleeping = Sleeping(w, deck, self.books)
         solver = CONTACT_SOLVERS[self.scene.model.contact](
@@ -132,7 +138,7 @@ class CardSpring:
     def _flight(self, deck: Deck, frozen, phase_one: PhaseOne, wall0: float) -> SpringResult:
         """Phases II and III of the deck: the main loop."""
         sc = self.scene
-        scheduler, events = self._engine(deck, frozen)
+        scheduler, events = self.engine(deck, frozen)
         recorder = Recorder(self.world, deck, self.frame_callback)
         t0 = deck.time
         t_end = t0 + sc.flight.max_time

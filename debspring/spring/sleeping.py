@@ -25,7 +25,7 @@ from .. import coupling
 from ..system import State
 from .budget import Books
 from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, touching
-from .world import World, boxes_meet, gap
+from .world import World, boxes, boxes_meet, gap, near
 
 Array = NDArray[np.float64]
 
@@ -88,14 +88,15 @@ class Sleeping:
     def asleep_near(self, moving: list[CardState], dt: float) -> dict[int, Array]:
         """The sleeping cards that a moving card may reach in a step of ``dt`` (s), by deck
         index: their positions (N, 2), m."""
-        out = {}
+        asleep = [o for o in self.deck.cards if o.phase == REST]
+        if not asleep:
+            return {}
+        lo, hi = boxes([o.state.positions for o in asleep])
+        hit = np.zeros(len(asleep), bool)
         for c in moving:
-            q = c.state.positions
             reach = self.world.contact_thickness + 2.0 * dt * c.top_speed()
-            for o in self.deck.cards:
-                if o.phase == REST and o.index not in out and boxes_meet(o.state.positions, q, reach):
-                    out[o.index] = o.state.positions
-        return out
+            hit |= near(lo, hi, c.state.positions, reach)
+        return {asleep[i].index: asleep[i].state.positions for i in np.flatnonzero(hit).tolist()}
 
     def wake_held(self, dt: float) -> set[int]:
         """Wake a card held still in the hand when the released card comes within reach of

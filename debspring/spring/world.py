@@ -31,7 +31,7 @@ THUMB_DEPTH = 5e-3
 #: Smallest automatic deck spacing, m (the spacing of a poker deck held loosely), and the
 #: margin on the smallest spacing at which the next card clears the bent card.
 SPACING_FLOOR = 5e-4
-SPACING_MARGIN = 1.25
+SPACING_MARGIN = 1.15
 
 
 class QuadraticDrag:
@@ -68,6 +68,18 @@ def boxes_meet(p: Array, q: Array, margin: float) -> bool:
     """Whether the bounding boxes of two node chains (N, 2) come within ``margin`` (m)."""
     return bool(np.all(p.min(axis=0) <= q.max(axis=0) + margin)
                 and np.all(q.min(axis=0) <= p.max(axis=0) + margin))
+
+
+def boxes(chains: list[Array]) -> tuple[Array, Array]:
+    """Lower and upper corners (C, 2) of the bounding boxes of node chains, m."""
+    return (np.array([q.min(axis=0) for q in chains]).reshape(-1, 2),
+            np.array([q.max(axis=0) for q in chains]).reshape(-1, 2))
+
+
+def near(lo: Array, hi: Array, p: Array, margin: float | Array) -> NDArray[np.bool_]:
+    """Which boxes (lo, hi) come within ``margin`` (m, scalar or per box) of chain ``p``'s."""
+    m = np.reshape(margin, (-1, 1))
+    return np.all((lo <= p.max(axis=0) + m) & (p.min(axis=0) <= hi + m), axis=1)
 
 
 class World:
@@ -166,7 +178,7 @@ class World:
         return PolynomialCurve.fit("stack", shape + back, back, self.axis, self.front,
                                    d.stack_degree, self.stack_offset, d.card_friction)
 
-    def _clearances(self, spacing: float) -> tuple[float, float]:
+    def clearances(self, spacing: float) -> tuple[float, float]:
         """Gaps (m) of the bent card from the next card and from a frozen stack behind it
         at a deck ``spacing`` (m); +inf where the scene has no such neighbour."""
         bent = self.bent_guess()
@@ -185,11 +197,11 @@ class World:
         0``): SPACING_MARGIN times the smallest spacing at which neither the next card nor
         the frozen stack meets the bent card, and at least SPACING_FLOOR, m."""
         lo, hi = 0.0, 4.0 * self.contact_thickness + SPACING_FLOOR
-        while min(self._clearances(hi)) < 0.0 and hi < self.card.length:
+        while min(self.clearances(hi)) < 0.0 and hi < self.card.length:
             lo, hi = hi, 2.0 * hi
         for _ in range(40):                       # bisection on the clearance's sign
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if min(self._clearances(mid)) < 0.0 else (lo, mid)
+            lo, hi = (mid, hi) if min(self.clearances(mid)) < 0.0 else (lo, mid)
         return max(SPACING_FLOOR, SPACING_MARGIN * hi)
 
     # -- checks ----------------------------------------------------------------------------
@@ -207,7 +219,7 @@ class World:
                         f"flight.ground_height = {sc.flight.ground_height:g} m: {what} (card {k}) "
                         f"reaches down to y = {low:.4g} m, into the ground; the ground must lie below "
                         f"{low - 0.5 * self.thickness:.4g} m")
-        card, stack = self._clearances(self.spacing)
+        card, stack = self.clearances(self.spacing)
         if card < 0:
             raise ValueError(
                 f"deck.spacing = {sc.deck.spacing:g} m: the stack (the next card) intersects the "
