@@ -26,7 +26,7 @@ def quick_report(tmp_path_factory):
 def test_every_comparison_computed(quick_report):
     _, sections = quick_report
     assert [s.key for s in sections] == ["shapes", "frequencies", "energy", "convergence",
-                                         "pareto", "stability", "scene_convergence"]
+                                         "pareto", "stability", "scene_convergence", "plate"]
     errors = {s.key: s.error for s in sections if s.error}
     assert not errors, f"comparisons failed to compute: {errors}"
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import convergence, energy, frequencies, pareto, scene_convergence, shapes, stability
+from . import plate
 from . import executor
 from .results import LEVELS, Check, Section, format_value, write_csv
 from .tolerances import Tolerances
@@ -43,6 +44,7 @@ COMPARISONS: tuple[Comparison, ...] = (
     Comparison("stability", "6. Where methods fail", stability.run),
     Comparison("scene_convergence", "7. The card spring scene by node count and step",
                scene_convergence.run),
+    Comparison("plate", "8. Plate model", plate.run),
 )
 
 #: Tables longer than this are linked as CSV with only their first rows shown.
