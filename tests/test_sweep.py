@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -83,6 +84,16 @@ def test_bad_vary_is_named_before_any_task(option, named, tmp_path, capsys, monk
     with pytest.raises(ValueError, match=option.split("=")[0]):
         sweep(QUICK, [option], out, workers=2)
     assert not out.exists()
+
+
+def test_a_stopped_point_runs_again_only_with_a_longer_wall_limit(tmp_path):
+    store = PointStore(tmp_path)
+    store.save("a", dict(status="stopped", wall_limit=30.0))
+    store.save("b", dict(status="worker-died", wall_limit=None))
+    assert store.done("a", wall_limit=30.0) and store.done("a", wall_limit=10.0)
+    assert not store.done("a", wall_limit=60.0) and not store.done("a")
+    assert not store.done("b") and not store.done("missing")
+    assert not list(tmp_path.glob("points/*.tmp*"))   # written whole, then renamed
 
 
 # ------------------------------------------------------------ a sweep on 2 workers
@@ -211,14 +222,21 @@ def faulty_runner(scene, out):
 
 def test_failed_points_are_rows_and_the_rest_go_on(tmp_path):
     result = sweep(QUICK, ["deck.spacing=2e-4,5e-4,6e-4,7e-4"], tmp_path, workers=2,
-                   allowed_failures=0, runner=faulty_runner, charts=False, progress=False)
+                   allowed_failures=0, runner=faulty_runner, keep_runs=True, charts=False,
+                   progress=False)
     status = {r["deck.spacing"]: (r["status"], r["message"]) for r in result.rows}
     assert status[2e-4][0] == "invalid" and "deck.spacing" in status[2e-4][1]  # engine refuses
     assert status[5e-4] == ("ok", "")
     assert status[6e-4][0] == "worker-died" and "KilledWorker" in status[6e-4][1]
     assert status[7e-4][0] == "failed" and "Newton gave up" in status[7e-4][1]
+    kept = tmp_path / result.rows[1]["run_dir"]       # --keep-runs: the point's full output
+    summary = json.loads((kept / "summary.json").read_text())
+    assert summary["cards"][0]["ejection_speed"] == result.rows[1]["card1.ejection_speed"]
     store = PointStore(tmp_path)                      # a rerun runs only the lost point
-    assert [store.done(r["scene_hash"]) for r in result.rows] == [True, True, False, True]
+    assert [store.done(r["scene_hash"], tmp_path / "runs" / r["scene_hash"][:16])
+            for r in result.rows] == [True, True, False, True]
+    shutil.rmtree(kept)                               # and a run whose output went missing
+    assert not store.done(result.rows[1]["scene_hash"], kept)
 
 
 def test_local_workers_pin_blas_to_one_thread():

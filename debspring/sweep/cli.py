@@ -15,8 +15,13 @@ from collections import Counter
 
 def add_parser(sub: "argparse._SubParsersAction") -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand on the ``debspring`` parser."""
-    sp = sub.add_parser("sweep", help="run a parameter sweep of a scene on dask.distributed",
-                        description=__doc__.split("\n\n")[0])
+    sp = sub.add_parser(
+        "sweep", help="run a parameter sweep of a scene on dask.distributed",
+        description="Run a parameter sweep of a card spring scene, every point one task on "
+                    "dask.distributed; write DIR/results.parquet, results.csv, charts and "
+                    "index.html. A rerun into the same DIR runs only the points not done.",
+        epilog="example: debspring sweep default --vary hand.end_to_end_ratio=0.80:0.95:8 "
+               "--vary card.youngs_modulus=3e9,5e9 --out sweep --workers 2")
     sp.add_argument("scene", help="scene TOML file or built-in name (default, quick, paper)")
     sp.add_argument("--vary", action="append", required=True, metavar="KEY=SPEC",
                     help="a scene key section.key and its values: a list a,b,c; a range "
@@ -29,6 +34,8 @@ def add_parser(sub: "argparse._SubParsersAction") -> argparse.ArgumentParser:
                     help="use the running dask cluster at ADDRESS, e.g. tcp://host:8786")
     sp.add_argument("--keep-runs", action="store_true",
                     help="keep each point's full output in DIR/runs/<hash>/")
+    sp.add_argument("--wall-limit", type=float, default=None, metavar="S",
+                    help="stop a point's run after S wall-clock seconds (status 'stopped')")
     sp.add_argument("--cards", type=int, default=None, help="override deck.n_cards")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
     return sp
@@ -45,13 +52,15 @@ def main(args: argparse.Namespace) -> int:
         plan(scene, args.vary, args.zip)          # every check before anything starts
         if args.workers is not None and args.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        if args.wall_limit is not None and not args.wall_limit > 0:
+            raise ValueError(f"--wall-limit must be > 0 s, got {args.wall_limit}")
     except (SceneError, FileNotFoundError, ValueError) as exc:
         print(f"debspring sweep: error: {exc}", file=sys.stderr)
         return 2
     try:
         result = sweep(scene, args.vary, args.out, zipped=args.zip, workers=args.workers,
                        scheduler=args.scheduler, keep_runs=args.keep_runs,
-                       progress=not args.no_progress)
+                       wall_limit=args.wall_limit, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"debspring sweep: stopped; the points done are in {args.out}/points and "
               f"{args.out}/results.csv; the same command runs the rest", file=sys.stderr)

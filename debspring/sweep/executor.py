@@ -72,7 +72,11 @@ class Executor:
     def __enter__(self) -> "Executor":
         if self.serial:
             return self
-        from distributed import Client
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise ImportError("a dask executor needs dask.distributed: pip install "
+                              "'debspring[sweep]'") from exc
         if self.scheduler is not None:
             self.client = Client(self.scheduler)
         else:

@@ -21,6 +21,7 @@ error      any other exception, after dask's ``retries``
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -37,10 +38,12 @@ from .store import FINAL_STATUSES, PointStore, row, scene_hash, write_tables
 Runner = Callable[[Scene, "str | None"], dict]
 
 
-def run_point(scene: Scene, out: str | None) -> dict:
-    """The default runner: the card spring of ``scene``, its summary (summary.json's dict)."""
+def run_point(scene: Scene, out: str | None, wall_limit: float | None = None) -> dict:
+    """The default runner: the card spring of ``scene``, its summary (summary.json's dict);
+    a run past ``wall_limit`` wall-clock seconds stops there (status "stopped")."""
     from .. import card_spring
-    return card_spring(scene, out=out, progress=False, render=False).summary()
+    return card_spring(scene, out=out, progress=False, render=False,
+                       wall_limit=wall_limit).summary()
 
 
 def point_task(runner: Runner, scene: Scene, out: str | None) -> dict[str, Any]:
@@ -102,8 +105,9 @@ def plan(scene: Scene | str | os.PathLike, vary, zipped: bool = False) -> list[P
 def sweep(scene: Scene | str | os.PathLike, vary: Mapping[str, Any] | Sequence[str],
           out: str | os.PathLike, *, zipped: bool = False, workers: int | None = None,
           scheduler: str | None = None, keep_runs: bool = False, retries: int = 1,
-          allowed_failures: int | None = None, runner: Runner = run_point,
-          charts: bool = True, progress: bool = True) -> SweepResult:
+          allowed_failures: int | None = None, wall_limit: float | None = None,
+          runner: Runner = run_point, charts: bool = True,
+          progress: bool = True) -> SweepResult:
     """Run a parameter sweep of a card spring scene on dask.distributed.
 
     Parameters
@@ -120,8 +124,10 @@ def sweep(scene: Scene | str | os.PathLike, vary: Mapping[str, Any] | Sequence[s
     retries : dask retries of a task that raised an unexpected exception
     allowed_failures : LocalCluster only: dying workers a task may take with it (dask's
         default 3); past that its row is status "worker-died"
+    wall_limit : wall-clock seconds after which a point's run stops (status "stopped",
+        its summary so far kept; a rerun with a longer limit runs it again)
     runner : function (scene, out or None) -> summary dict run for each point, importable
-        by the workers (default :func:`run_point`)
+        by the workers (default :func:`run_point`; ``wall_limit`` needs that one)
     charts : write the PNG charts and index.html
     progress : a progress bar over the points
 
@@ -136,6 +142,13 @@ def sweep(scene: Scene | str | os.PathLike, vary: Mapping[str, Any] | Sequence[s
         malformed range, a value the scene refuses; or bad ``workers`` / ``scheduler``.
     """
     points = plan(scene, vary, zipped)
+    if wall_limit is not None:
+        if not (isinstance(wall_limit, (int, float)) and wall_limit > 0):
+            raise ValueError(f"wall_limit must be a number of seconds > 0, got {wall_limit!r}")
+        if runner is not run_point:
+            raise ValueError("wall_limit is passed to the default runner only; give the "
+                             "runner its own limit")
+        runner = functools.partial(run_point, wall_limit=float(wall_limit))
     executor = Executor(workers if workers is not None or scheduler is not None
                         else _default_workers(len(points)), scheduler, allowed_failures)
     out_dir = Path(out).resolve()
@@ -143,11 +156,12 @@ def sweep(scene: Scene | str | os.PathLike, vary: Mapping[str, Any] | Sequence[s
     store = PointStore(out_dir)
     keys = [scene_hash(p.scene) for p in points]
     run_dirs = [out_dir / "runs" / k[:16] if keep_runs else None for k in keys]
-    todo = [i for i, k in enumerate(keys) if not store.done(k, run_dirs[i])]
+    todo = [i for i, k in enumerate(keys) if not store.done(k, run_dirs[i], wall_limit)]
     ran = 0
     try:
         if todo:
-            ran = _run(executor, points, keys, run_dirs, todo, store, runner, retries, progress)
+            ran = _run(executor, points, keys, run_dirs, todo, store, runner, retries, progress,
+                       wall_limit)
     except BaseException:        # a stop (Ctrl-C) or a lost scheduler: the table of what is done
         collect(out_dir, points, keys, store, charts=False)
         raise
@@ -162,7 +176,7 @@ def _default_workers(n_points: int) -> int:
 
 def _run(executor: Executor, points: list[Point], keys: list[str], run_dirs: list,
          todo: list[int], store: PointStore, runner: Runner, retries: int,
-         progress: bool) -> int:
+         progress: bool, wall_limit: float | None) -> int:
     from tqdm import tqdm
     jobs = [(runner, points[i].scene, None if run_dirs[i] is None else str(run_dirs[i]))
             for i in todo]
@@ -174,7 +188,7 @@ def _run(executor: Executor, points: list[Point], keys: list[str], run_dirs: lis
                 value = dict(status=_error_status(error), message=f"{type(error).__name__}: "
                              f"{error}", wall_time_s=None, summary=None, worker_pid=None)
             record = dict(value, hash=keys[i], index=i, params=points[i].params,
-                          scene=points[i].scene.to_dict())
+                          wall_limit=wall_limit, scene=points[i].scene.to_dict())
             if run_dirs[i] is not None:
                 record["run_dir"] = str(run_dirs[i].relative_to(store.dir.parent))
             store.save(keys[i], record)

@@ -63,12 +63,20 @@ class PointStore:
         except (OSError, ValueError):
             return None
 
-    def done(self, key: str, need_run_dir: Path | None = None) -> bool:
-        """True when the point has a final record (and its run folder, when one is asked)."""
+    def done(self, key: str, need_run_dir: Path | None = None,
+             wall_limit: float | None = None) -> bool:
+        """True when the point has a final record; with ``need_run_dir`` (--keep-runs), a
+        run that ended must also have its full output there (a failed one may have none).
+        A run stopped at a wall-clock limit is done unless ``wall_limit`` (s, None: none)
+        is longer than the one it had."""
         record = self.load(key)
         if record is None or record.get("status") not in FINAL_STATUSES:
             return False
-        return need_run_dir is None or (need_run_dir / "summary.json").is_file()
+        if record["status"] == "stopped" and _longer(wall_limit, record.get("wall_limit")):
+            return False
+        if need_run_dir is None or record["status"] not in ("ok", "stopped"):
+            return True
+        return (need_run_dir / "summary.json").is_file()
 
     def save(self, key: str, record: Mapping[str, Any]) -> Path:
         """Write a point's record atomically (temporary file, then rename)."""
@@ -78,6 +86,13 @@ class PointStore:
         tmp.write_text(json.dumps(record, indent=1, default=_jsonable), encoding="utf-8")
         os.replace(tmp, path)
         return path
+
+
+def _longer(limit: float | None, than: float | None) -> bool:
+    """True when wall-clock limit ``limit`` exceeds ``than`` (None: no limit)."""
+    if limit is None:
+        return than is not None
+    return than is not None and limit > than
 
 
 def _jsonable(x: Any) -> Any:
