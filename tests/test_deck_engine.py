@@ -105,7 +105,7 @@ def test_a_card_dropped_flat_onto_a_sleeping_card_comes_to_rest_on_it():
 def suit():
     scene = load_scene("default").replace(
         deck={"n_cards": 13, "faces": ["AS", "2S", "3S", "4S", "5S", "6S", "7S", "8S", "9S",
-                                       "TS", "JS", "QS", "KS"]},
+                                       "10S", "JS", "QS", "KS"]},
         output={"render": False, "progress": False})
     return card_spring(scene)
 
