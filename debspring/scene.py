@@ -40,6 +40,11 @@ CONTACT_SOLVERS = ("mass-modification",)
 #: Suits and ranks of card faces, e.g. "AS" ace of spades, "10H" ten of hearts.
 RANKS = ("A", "2", "3", "4", "5", "6", "7", "8", "9", "10", "J", "Q", "K")
 SUITS = ("S", "H", "D", "C")
+#: Card models of ``model.kind``; the plate mesh's smallest node counts (as
+#: debspring.plate.mesh.MIN_NODES: two cells each way) and the largest ``hand.twist``, deg.
+MODEL_KINDS = ("beam", "plate")
+PLATE_MIN_NODES = 3
+MAX_TWIST = 45.0
 
 
 class SceneError(ValueError):
@@ -106,7 +111,10 @@ class ModelConfig:
     impacts of a card sliding on the floor leave it with velocities that alternate in sign
     from step to step (implicit Euler's own dissipation is booked as "numerical").
     contact ("mass-modification"): the contact solver, the paper's (obstacles by mass
-    modification, card-card rows of a joint solve; :mod:`debspring.spring.contact_solver`)."""
+    modification, card-card rows of a joint solve; :mod:`debspring.spring.contact_solver`).
+    kind ("beam"): the card model, the planar beam or "plate", the 3-D plate of
+    :mod:`debspring.plate` (one card; :func:`debspring.plate.spring.plate_spring`) on a
+    mesh of nx (13) nodes along the length by ny (9) across the width, each >= 3."""
 
     n_nodes: int = 25
     integrator: str = "energy-midpoint"
@@ -115,9 +123,15 @@ class ModelConfig:
     bending_damping: float = 3e-5
     landing_integrator: str = "implicit-euler"
     contact: str = "mass-modification"
+    kind: str = "beam"
+    nx: int = 13
+    ny: int = 9
 
     def validate(self) -> None:
         checks.integer_at_least("model.n_nodes", self.n_nodes, 5)
+        checks.choice("model.kind", self.kind, MODEL_KINDS)
+        checks.integer_at_least("model.nx", self.nx, PLATE_MIN_NODES)
+        checks.integer_at_least("model.ny", self.ny, PLATE_MIN_NODES)
         checks.choice("model.integrator", self.integrator, SCENE_INTEGRATORS)
         checks.choice("model.curvature_measure", self.curvature_measure, CURVATURE_MEASURES)
         checks.nonnegative("model.axial_damping", self.axial_damping)
@@ -145,6 +159,8 @@ class HandConfig:
     node is slower and every free force component smaller (the out-of-balance force).
     thumb_tip (m, 0.01): the thumb surface ends this far in front of the front card.
     thumb_friction (-, 0.0): the paper's phase II slides without friction.
+    twist (deg, 0.0): the thumb's edge turns about the card axis by this much as it pushes
+    (with the push's ramp), so the card leaves bent and twisted; needs model.kind "plate".
     """
 
     end_to_end_ratio: float = 0.85
@@ -164,8 +180,10 @@ class HandConfig:
     equilibrium_force: float = 2e-3
     thumb_tip: float = 0.01
     thumb_friction: float = 0.0
+    twist: float = 0.0
 
     def validate(self) -> None:
+        checks.in_open_interval("hand.twist", self.twist, -MAX_TWIST, MAX_TWIST)
         checks.in_open_interval("hand.end_to_end_ratio", self.end_to_end_ratio, 0.0, 1.0)
         checks.nonnegative("hand.feed_forward", self.feed_forward)
         for name in ("kp", "kd", "ramp_time", "damping", "thumb_friction", "perturbation_time"):
@@ -344,6 +362,9 @@ class Scene:
     def __post_init__(self) -> None:
         for section in _SECTIONS:
             getattr(self, section).validate()
+        if self.hand.twist != 0.0 and self.model.kind != "plate":
+            raise ValueError(f"hand.twist = {self.hand.twist:g} deg needs model.kind = 'plate', "
+                             f"got model.kind = {self.model.kind!r}: the planar beam cannot twist")
 
     def replace(self, **sections: dict[str, Any]) -> "Scene":
         """A copy with some values of some sections changed (unknown keys are errors)."""
