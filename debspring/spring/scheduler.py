@@ -53,6 +53,8 @@ class Scheduler:
         for cluster in self.clusters(deck.moving(), max(dt, slow)):
             members = [deck.cards[k] for k in cluster]
             fast = any(c.phase == RELEASE or (c.phase == HELD and c.awake) for c in members)
+            if min(c.state.t for c in members) >= end - 1e-12:
+                continue          # stepped already, with a cluster whose step woke its neighbour
             t_c = max(c.state.t for c in members)
             self._level(members, t_c)
             if (fast or end - t_c > slow + 1e-12) and t_c < start - 1e-12:

@@ -77,7 +77,7 @@ class ClusterStep:
                 self.sleeping.wake_loaded(out.links, out.impact, dt)
             if not woke:
                 break
-            members |= woke
+            members |= woke | self._unstepped_near(woke, members, moving[0].state.t, dt)
         q1 = {**fixed, **{k: tr.state.positions for k, tr in out.trials.items()}}
         curvature, work = self._accept(moving, out, q0, q1, fixed, start_depth, dt, depth)
         self._commit(members, moving, out, curvature, work, dt)
@@ -97,6 +97,21 @@ class ClusterStep:
                 if o.index not in inside and o.moving and o.state.t >= end and \
                         boxes_meet(o.state.positions, c.state.positions, reach):
                     out[o.index] = o.state.positions
+        return out
+
+    def _unstepped_near(self, woke: set[int], members: set[int], t0: float, dt: float) -> set[int]:
+        """Moving cards of other clusters, not yet stepped from ``t0`` (s), that the cards
+        ``woke`` woke may reach: they join the cluster, which a card woken by it may now
+        touch."""
+        out = set()
+        for k in woke:
+            w = self.deck.cards[k]
+            for o in self.deck.cards:
+                if o.index in members or o.index in woke or not o.moving or abs(o.state.t - t0) > 1e-12:
+                    continue
+                reach = 2.0 * self.h_c + 2.0 * dt * (o.top_speed() + w.top_speed())
+                if boxes_meet(o.state.positions, w.state.positions, reach):
+                    out.add(o.index)
         return out
 
     def _accept(self, moving: list[CardState], out: StepOutcome, q0, q1, fixed, start_depth: float,
