@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,7 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -79,6 +79,13 @@ def main(argv: list[str] | None = None) -> int:
     if "plate" in args.only:
         from . import plate
         plate.report(out, quick=args.quick)
+    if "deck" in args.only:
+        # the cost of a world step against the cards awake: 13 cards (quick) or the deck
+        from . import deck_cost
+        data = deck_cost.run(13 if args.quick else 52)
+        deck_cost.write(out, data)
+        print("deck cost:", ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                      for k, v in data["figures"].items()))
     rep.finish()
     return 0
 

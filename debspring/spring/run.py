@@ -52,13 +52,16 @@ class CardSpring:
     frame_callback : called with (time s, positions (C, N, 2) m, phases, faces) per frame
     wall_limit : wall-clock seconds after which the run stops where it is and returns what
         it has (status "stopped")
+    step_callback : called after each world step with (deck, wall seconds of the step):
+        the cost of a step against the cards awake (the deck-cost benchmark)
     """
 
     def __init__(self, scene: Scene, progress: bool | None = None, frame_callback=None,
-                 wall_limit: float | None = None) -> None:
+                 wall_limit: float | None = None, step_callback=None) -> None:
         if wall_limit is not None and not wall_limit > 0.0:
             raise ValueError(f"wall_limit = {wall_limit!r} s: must be positive (or None, no limit)")
         self.scene, self.wall_limit, self.frame_callback = scene, wall_limit, frame_callback
+        self.step_callback = step_callback
         self.progress = scene.output.progress if progress is None else progress
         self.world = World(scene)
         if scene.deck.spacing == 0.0:
@@ -151,9 +154,12 @@ class CardSpring:
                 if self.wall_limit is not None and time.perf_counter() - wall0 > self.wall_limit:
                     stopped = self._stop_message(deck, deck.time - t0)
                     break
+                tic = time.perf_counter()
                 scheduler.advance(scheduler.dt())
                 events.update(deck.time)
                 recorder.record()
+                if self.step_callback is not None:
+                    self.step_callback(deck, time.perf_counter() - tic)
                 if bar is not None:
                     bar.n = round(deck.time - t0, 3)
                     bar.refresh()

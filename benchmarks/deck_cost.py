@@ -1,0 +1,110 @@
+"""The cost of a world step against the cards awake (issue 13): a deck of the default scene
+run once in this process, every world step timed.
+
+``python -m benchmarks.deck_cost [--cards 52] [--out DIR]`` writes ``deck_cost.csv`` (per
+world step: time s, wall s, cards awake, asleep, landed), ``deck_cost.png`` (the step's
+wall time against time with the cards landed, and against the cards awake) and
+``deck_cost.json`` (the run's figures: wall time, slept card-steps, unresolved steps,
+penetrations, energy closure, the fitted cost per awake card). With sleeping, a step costs
+what its moving cards cost: flat in the cards landed, growing with the cards awake.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def run(n_cards: int = 13, wall_limit: float | None = None) -> dict:
+    """Run the default scene with ``n_cards`` cards; its per-step table and figures."""
+    from debspring import load_scene
+    from debspring.spring import CardSpring
+    scene = load_scene("default").replace(deck={"n_cards": n_cards},
+                                          output={"render": False, "progress": False})
+    rows: list[tuple[float, float, int, int, int]] = []
+
+    def on_step(deck, wall: float) -> None:
+        awake = sum(c.moving for c in deck.cards)
+        landed = sum(c.summary.first_ground_time is not None for c in deck.cards)
+        rows.append((deck.time, wall, awake, len(deck.cards) - awake, landed))
+
+    t0 = time.perf_counter()
+    res = CardSpring(scene, progress=False, wall_limit=wall_limit, step_callback=on_step).run()
+    wall = time.perf_counter() - t0
+    table = np.array(rows)
+    fit = np.polyfit(table[:, 2], table[:, 1], 1) if len(table) > 2 else (np.nan, np.nan)
+    s = res.summary()
+    figures = {
+        "cards": n_cards, "status": res.status, "message": res.message, "wall_time_s": wall,
+        "simulated_s": float(res.times[-1] - res.times[0]), "world_steps": res.steps,
+        "released": sum(c["release_time"] is not None for c in s["cards"]),
+        "landed": sum(c["first_ground_time"] is not None for c in s["cards"]),
+        "at_rest": sum(c["rest_time"] is not None for c in s["cards"]),
+        "card_steps": res.card_steps, "slept_card_steps": res.slept_card_steps,
+        "unresolved_steps": res.unresolved_steps, "deep_contact_steps": res.deep_contact_steps,
+        "max_card_penetration_m": res.max_card_penetration,
+        "max_ground_penetration_m": res.max_ground_penetration,
+        "energy_closure": res.energy_closure,
+        "min_dissipation_entry_J": min(min(c["energy"][k] for k in ("damping", "drag", "friction",
+                                                                    "contact")) for c in s["cards"]),
+        "step_cost_per_awake_card_s": float(fit[0]), "step_cost_base_s": float(fit[1]),
+    }
+    return {"figures": figures, "table": table}
+
+
+def write(out: Path, data: dict) -> None:
+    """deck_cost.csv, .json and .png into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    table, fig = data["table"], data["figures"]
+    np.savetxt(out / "deck_cost.csv", table, delimiter=",", comments="",
+               header="time_s,wall_s,awake,asleep,landed")
+    (out / "deck_cost.json").write_text(json.dumps(fig, indent=2), encoding="utf-8")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    f, (a, b) = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+    a.semilogy(table[:, 0], 1e3 * np.maximum(table[:, 1], 1e-6), ",", alpha=0.5)
+    a.set_xlabel("simulated time (s)")
+    a.set_ylabel("wall time of a world step (ms)")
+    a2 = a.twinx()
+    a2.plot(table[:, 0], table[:, 4], "C1", label="cards landed")
+    a2.plot(table[:, 0], table[:, 3], "C2", label="cards still (asleep, or held in the hand)")
+    a2.set_ylabel("cards")
+    a2.legend(loc="upper left")
+    a.set_title(f"{fig['cards']} cards: {fig['wall_time_s']:.0f} s wall, "
+                f"{fig['slept_card_steps'] / max(fig['card_steps'], 1):.0%} of card-steps asleep")
+    awake = table[:, 2]
+    mean = [table[awake == k, 1].mean() for k in np.unique(awake)]
+    b.plot(awake, 1e3 * table[:, 1], ",", alpha=0.3)
+    b.plot(np.unique(awake), 1e3 * np.array(mean), "o-", label="mean")
+    b.set_xlabel("cards awake")
+    b.set_ylabel("wall time of a world step (ms)")
+    b.set_yscale("log")
+    b.legend()
+    f.tight_layout()
+    f.savefig(out / "deck_cost.png")
+    plt.close(f)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.deck_cost", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cards", type=int, default=13, help="cards in the deck (default 13; 52: the deck)")
+    ap.add_argument("--out", default="benchmark-results", help="output folder")
+    ap.add_argument("--wall-limit", type=float, default=None, help="stop after this many wall seconds")
+    args = ap.parse_args(argv)
+    data = run(args.cards, args.wall_limit)
+    write(Path(args.out), data)
+    print(json.dumps(data["figures"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+    sys.exit(main())
