@@ -243,4 +243,7 @@ def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = 
     from .output import run_with_output
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
+    if scene.model.kind == "plate":
+        from ..plate.spring import plate_spring
+        return plate_spring(scene, out, progress, render, wall_limit)
     return run_with_output(scene, out, progress, render, wall_limit, tolerance, estimate_error)
