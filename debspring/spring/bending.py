@@ -31,6 +31,13 @@ Array = NDArray[np.float64]
 MAX_HALVINGS = 6
 
 
+def bow(q: Array) -> float:
+    """Largest distance (m) of a node of chain ``q`` (N, 2) from its chord."""
+    chord = (q[-1] - q[0]) / np.linalg.norm(q[-1] - q[0])
+    rel = q - q[0]
+    return float(np.max(np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0])))
+
+
 @dataclass
 class Bend:
     """One run of phase I: the final state, d(t) (s, m), the settle time (s, None if it did
@@ -141,9 +148,7 @@ class Bending:
         q = pd.state.positions
         hand = w.hand(h.kp, h.kd)
         push = hand.evaluate(pd.state.t, q, pd.state.velocities, w.beam.masses).force[0]
-        chord = (q[-1] - q[0]) / np.linalg.norm(q[-1] - q[0])
-        rel = q - q[0]
-        deflection = float(np.max(np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0])))
+        deflection = bow(q)
         record = PhaseOne(pd.times, pd.distance, pd.settle,
                           abs(pd.distance[-1] - w.target) / w.target, w.target, w.feed_forward,
                           un_t, un_d, un_settle, end_load=float(push @ w.axis),
@@ -155,15 +160,13 @@ class Bending:
         w = self.world
         h = w.scene.hand
         q = pd.state.positions
-        chord = (q[-1] - q[0]) / np.linalg.norm(q[-1] - q[0])
-        rel = q - q[0]
-        bow = float(np.max(np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0])))
+        deflection = bow(q)
         error = abs(pd.distance[-1] - w.target) / w.target
         why = (f"phase I did not end in the bent equilibrium at the target within "
                f"hand.max_time = {h.max_time:g} s: end-to-end {pd.distance[-1]:.6g} m, target "
                f"{w.target:.6g} m (error {error:.3g}, hand.target_tolerance = "
-               f"{h.target_tolerance:g}), mid-deflection {bow:.3g} m")
-        if bow < 0.01 * w.card.length:
+               f"{h.target_tolerance:g}), mid-deflection {deflection:.3g} m")
+        if deflection < 0.01 * w.card.length:
             why += ("; the card stayed straight (it did not buckle): raise "
                     "hand.perturbation_force or hand.perturbation_time")
         return why
