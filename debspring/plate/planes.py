@@ -157,8 +157,10 @@ class PlaneContacts:
                                             plane.friction * self.direction[key][slide])
         return out
 
-    def update(self, q1: Array, v1: Array, reaction: Array) -> bool:
-        """The rules of the module docstring after a trial step; whether anything changed."""
+    def update(self, q1: Array, v1: Array, reaction: Array, settle: bool = False) -> bool:
+        """The rules of the module docstring after a trial step; whether anything changed.
+        ``settle``: late passes of a step that has not settled keep the Coulomb modes and
+        directions and let nodes join only, so the step ends without penetration."""
         changed = False
         for key, plane in self.planes.items():
             mode = self.mode[key]
@@ -169,7 +171,9 @@ class PlaneContacts:
             leave = (mode != FREE) & (((rn < 0.0) & ~self.joined[key]) | ~inside)
             join = (mode == FREE) & inside & (plane.gap(q1) < -JOIN_DEPTH)
             self.joined[key] |= join
-            if plane.friction > 0.0:
+            if settle:
+                leave &= ~inside
+            elif plane.friction > 0.0:
                 changed |= self._stick_slip(key, plane, v1, reaction, rn, leave)
             mode[leave] = FREE
             mode[join] = STICK if plane.friction > 0.0 else SLIDE

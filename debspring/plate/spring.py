@@ -188,12 +188,13 @@ class PlateSpring:
         """Repeat the step until the active set settles (MAX_PASSES at most)."""
         base = Constraints(self.model.n_nodes, 3)
         midpoint = self.scheme is self.flying and self.flying_midpoint
-        for _ in range(MAX_PASSES):
+        for k in range(MAX_PASSES):
             v_start, lost = contacts.start_velocity(state.velocities, self.model.masses)
             cons = contacts.constraints(base, state.positions, v_start, dt, midpoint)
             step = self.scheme.advance(self.system, State(state.t, state.positions, v_start),
                                        dt, cons)
-            if not contacts.update(step.state.positions, step.state.velocities, step.reaction):
+            if not contacts.update(step.state.positions, step.state.velocities, step.reaction,
+                                   settle=k >= MAX_PASSES // 2):
                 return step, v_start, lost
         self.stats["unresolved"] += 1
         return step, v_start, lost
