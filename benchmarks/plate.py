@@ -97,8 +97,38 @@ def report(out: Path, quick: bool = False) -> dict:
     print(f"\nat the mesh used ({nx}x{ny}): {fmt_time(figures['used_iteration'])} an iteration")
     for name, (sec, its) in figures["steps"].items():
         print(f"  {name}: {fmt_time(sec)} a step of 1e-4 s, {its:.1f} Newton iterations")
+    scenes = scene_times(quick)
+    print("\n## Twisted plate scene against the planar one-card beam scene (wall time)\n")
+    print("| scene | wall time | simulated | ejection speed |")
+    print("| --- | --- | --- | --- |")
+    for name, (wall, sim, v) in scenes.items():
+        print(f"| {name} | {wall:.2f} s | {sim:.3f} s | {v:.4f} m/s |")
+    figures["scenes"] = scenes
     with open(Path(out) / "plate.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["nx", "ny", "nodes", "seconds_per_newton_iteration"])
         w.writerows(figures["rows"])
     return figures
+
+
+def scene_times(quick: bool = False) -> dict[str, tuple[float, float, float]]:
+    """Wall time (s), simulated time (s) and ejection speed (m/s) of the twisted plate scene
+    (debspring/scenes/twist.toml) and of the planar one-card beam scene (the default scene
+    with one card and no frozen stack), both run to rest (quick: to 8 ms after release,
+    the plate on a 7x5 mesh)."""
+    import time
+
+    from debspring import card_spring, load_scene
+    one = {"n_cards": 1, "last_stack": "none"}
+    quiet = {"render": False, "progress": False}
+    flight = {"max_time": 0.008} if quick else {}
+    twist = load_scene("twist").replace(flight=flight, output=quiet,
+                                        model={"nx": 7, "ny": 5} if quick else {})
+    beam = load_scene("default").replace(deck=one, flight=flight, output=quiet)
+    out = {}
+    for name, scene in (("twisted plate", twist), ("planar beam, one card", beam)):
+        t0 = time.perf_counter()
+        r = card_spring(scene)
+        out[name] = (time.perf_counter() - t0, float(r.times[-1]),
+                     float(r.cards[0].ejection_speed or float("nan")))
+    return out
