@@ -47,7 +47,8 @@ def main() -> None:
     ratio = np.array(bend.column("hand.end_to_end_ratio"))
     v = np.array(bend.column("card1.ejection_speed"), float)
     energy = np.array([elastica_solution(r).bending_energy(card) for r in ratio])
-    print("| d/L | 1 - d/L | U elastica, mJ | v card 1, m/s | m v^2/2 / U | cards' v, m/s | wall, s |")
+    print("| d/L | 1 - d/L | U elastica, mJ | v card 1, m/s | m v^2/2 / U | cards' v, m/s "
+          "| wall, s |")
     print("|---|---|---|---|---|---|---|")
     for i, row in enumerate(bend.rows):
         speeds = [row.get(f"card{k}.ejection_speed") for k in range(1, scene.deck.n_cards + 1)]

@@ -181,7 +181,7 @@ def test_worker_killed_mid_task_loses_nothing(grid_sweep, tmp_path):
     from distributed import Client, LocalCluster
     _, reference = grid_sweep
     out = tmp_path / "killed"
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         pids = client.run(os.getpid)
         killed: list[tuple[int, tuple]] = []
@@ -241,8 +241,8 @@ def test_failed_points_are_rows_and_the_rest_go_on(tmp_path):
 
 def test_local_workers_pin_blas_to_one_thread():
     with Executor(workers=2) as ex:
-        envs = ex.client.run(lambda: {k: os.environ.get(k) for k in
-                                      ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")})
+        names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+        envs = ex.client.run(lambda: {k: os.environ.get(k) for k in names})
         nthreads = ex.client.nthreads()
     assert len(envs) == 2 and all(set(e.values()) == {"1"} for e in envs.values())
     assert sorted(nthreads.values()) == [1, 1]

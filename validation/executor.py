@@ -5,8 +5,9 @@ convergence ladders (:mod:`~validation.convergence`), the accuracy-against-speed
 (:mod:`~validation.pareto`) and the stability bisections and ladders
 (:mod:`~validation.stability`) as independent tasks on the executor of
 :mod:`debspring.sweep.executor` (a LocalCluster of N one-thread workers with BLAS pinned to
-one thread, or the cluster at ADDRESS). Each job computes exactly what the serial loop
-computed, in a process of its own, so the results are the same to round-off.
+one thread, or the cluster at ADDRESS, whose workers must import this checkout's
+``debspring``, ``validation`` and ``reference_fem``). Each job computes exactly what the
+serial loop computed, in a process of its own, so the results are the same to round-off.
 
 Timings: the accuracy-against-speed chart plots wall times, so its runs are timed in a pass
 of their own (the sections run one after another: no other section's task is in flight)
@@ -64,7 +65,8 @@ def timing_note(executor: Executor | None = None) -> str:
         return "Timed serially in one process (BLAS threads as set)."
     return (f"Run on {executor.describe()}; timed in a pass of their own (no other section's "
             f"task in flight) with at most {timing_slots(executor)} runs at once, one per "
-            "core, so no two timed runs shared a core.")
+            "core, so no two of these runs shared a core (other programs on the machine "
+            "still may).")
 
 
 def map_jobs(fn: Callable[..., Any], jobs: Sequence[tuple], desc: str | None = None,

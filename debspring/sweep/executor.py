@@ -22,6 +22,8 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+#: What :meth:`Executor.as_completed` yields: (job index, result, error or None).
+Outcome = tuple[int, Any, "BaseException | None"]
 #: Environment of every LocalCluster worker: one BLAS / OpenMP thread.
 PINNED_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -114,7 +116,7 @@ class Executor:
 
     def as_completed(self, fn: Callable[..., Any], jobs: Sequence[tuple], retries: int = 0,
                      priority: Sequence[float] | None = None,
-                     max_in_flight: int | None = None) -> Iterator[tuple[int, Any, BaseException | None]]:
+                     max_in_flight: int | None = None) -> Iterator[Outcome]:
         """Run ``fn(*job)`` for every job; yield ``(index, result, error)`` as each finishes.
 
         ``error`` is the exception a task ended with (after its retries), or a
@@ -195,4 +197,4 @@ def _local_cluster(workers: int, allowed_failures: int | None):
         settings["distributed.scheduler.allowed-failures"] = allowed_failures
     with dask.config.set(settings):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, env=dict(PINNED_ENV))
+                            dashboard_address=":0", env=dict(PINNED_ENV))
