@@ -64,7 +64,7 @@ class ClusterStep:
         cards = self.deck.cards
         for _ in range(len(cards)):
             moving = [cards[k] for k in sorted(members)]
-            fixed = {**self.sleeping.asleep_near(moving, dt), **self._stepped_near(moving, dt)}
+            fixed = self.sleeping.asleep_near(moving, dt)
             idx = set(members)
             q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
             links = self.deck.links
@@ -81,23 +81,6 @@ class ClusterStep:
         q1 = {**fixed, **{k: tr.state.positions for k, tr in out.trials.items()}}
         curvature, work = self._accept(moving, out, q0, q1, fixed, start_depth, dt, depth)
         self._commit(members, moving, out, curvature, work, dt)
-
-    def _stepped_near(self, moving: list[CardState], dt: float) -> dict:
-        """Moving cards of other clusters already stepped past this step's end that a
-        card of this one may reach: still partners for this step, at their new positions.
-        A card woken by one cluster's step can come within reach of a cluster stepped after
-        it in the same world step; without this the two would not see each other until the
-        next world step (a node 1.2e-5 m deep in a 13-card deck)."""
-        end = moving[0].state.t + dt - 1e-12
-        inside = {c.index for c in moving}
-        out = {}
-        for c in moving:
-            reach = self.h_c + 2.0 * dt * c.top_speed()
-            for o in self.deck.cards:
-                if o.index not in inside and o.moving and o.state.t >= end and \
-                        boxes_meet(o.state.positions, c.state.positions, reach):
-                    out[o.index] = o.state.positions
-        return out
 
     def _unstepped_near(self, woke: set[int], members: set[int], t0: float, dt: float) -> set[int]:
         """Moving cards of other clusters, not yet stepped from ``t0`` (s), that the cards
