@@ -202,7 +202,7 @@ class DeckConfig:
 
     n_cards (4); faces (["AS", "2D", "3C", "4H"], repeated through a full deck when more
     cards are asked for): rank and suit of each card from the front.
-    spacing (m, 0.0 = it follows from the bend and the thickness: 1.25 times the smallest
+    spacing (m, 0.0 = it follows from the bend and the thickness: 1.15 times the smallest
     spacing at which the next card and the frozen stack clear the bent card, at least
     5e-4): the cards in the hand are copies of the bent front card shifted back by this
     much (their normal gap must exceed the contact thickness).
