@@ -138,7 +138,11 @@ def frequencies(card: Card, nx: int, ny: int, support: str, count: int = 6) -> P
     m = sp.diags(model.masses[free])
     # shift below zero: the rigid modes sit at omega^2 = 0 up to round-off
     shift = -1e-3 * float(k.diagonal().max() / model.masses.max())
-    vals, vecs = spla.eigsh(k.tocsc(), k=count + rigid, M=m.tocsc(), sigma=shift, which="LM")
+    # a fixed start vector: ARPACK's own is random, and repeated modes (or their signs)
+    # would then differ from run to run
+    v0 = np.random.default_rng(0).standard_normal(len(free))
+    vals, vecs = spla.eigsh(k.tocsc(), k=count + rigid, M=m.tocsc(), sigma=shift, which="LM",
+                            v0=v0)
     order = np.argsort(vals)[rigid:]
     shapes = np.zeros((count, model.n_nodes))
     shapes[:, free] = vecs[:, order].T
