@@ -5,7 +5,8 @@ z across, m), summary.json, energy.csv, phase_one.csv and figure 1, as
 
 One unstructured grid (.vtu through meshio) per frame, with point data ``uv`` (texture
 coordinates along and across the card), ``speed`` (m/s, from the previous frame) and
-``card``, cell data ``phase``; ``cards.pvd`` lists the frames with their times (s).
+``card``, cell data ``phase``; ``cards.pvd`` lists the frames with their times (s). The
+animation (cards.gif) is :mod:`debspring.plate.render`'s.
 """
 
 from __future__ import annotations

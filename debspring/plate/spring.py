@@ -64,6 +64,16 @@ def check_plate_scene(scene: Scene) -> None:
                          f"frictionless (the paper's phase II); allowed: 0")
 
 
+def thumb_plane(frame: PlateFrame, thumb_tip: float, positions: Array) -> Plane:
+    """The thumb's frictionless plane of phase II: normal to the card axis through the
+    bottom edge's lowest point along it, ending ``thumb_tip`` (m) in front of that point
+    and THUMB_DEPTH (m) below its surface; ``positions`` (N, 3) m, the card at release."""
+    bottom = positions[frame.bottom]
+    w = bottom @ frame.axis
+    origin = bottom.mean(axis=0) + (w.min() - w.mean()) * frame.axis
+    return Plane("thumb", origin, frame.axis, 0.0, 0.0, frame.front, thumb_tip, THUMB_DEPTH)
+
+
 class PlateSpring:
     """A card spring run of a plate ``scene`` (``model.kind = "plate"``).
 
@@ -136,12 +146,7 @@ class PlateSpring:
         return System(self.model, [self.gravity, self.drag, *extra])
 
     def _thumb(self, positions: Array) -> Plane:
-        """The thumb's plane through the bottom edge's lowest point along the axis."""
-        f, h = self.frame, self.scene.hand
-        bottom = positions[f.bottom]
-        w = bottom @ f.axis
-        origin = bottom.mean(axis=0) + (w.min() - w.mean()) * f.axis
-        return Plane("thumb", origin, f.axis, 0.0, 0.0, f.front, h.thumb_tip, THUMB_DEPTH)
+        return thumb_plane(self.frame, self.scene.hand.thumb_tip, positions)
 
     def _flight(self, state: State, budget: Budget, wall0: float) -> tuple[str, str]:
         """Phases II and III: the main loop; (status, message)."""
@@ -288,14 +293,17 @@ def plate_spring(scene: Scene, out: str | Path | None = None, progress: bool | N
     out : directory for summary.json, energy.csv, phase_one.csv, figure1.png and the VTK
         series cards.pvd + frames/*.vtu of the card's surface (None: write nothing)
     progress : ignored (no progress bar for the plate run)
-    render : the animation; the plate run has none (summary.json says so)
+    render : write the animation ``cards.gif`` (or .mp4, ``output.video``) of the card's
+        surface, the floor and the thumb (:mod:`.render`); None: the scene's
+        ``output.render``; needs ``out``
     wall_limit : wall-clock seconds after which the run stops (status "stopped")
 
     Returns
     -------
     SpringResult
-        ``extras["plate"]`` holds the mesh, the twist asked for and the card's twist at
-        the end of phase I and at ejection, degrees.
+        ``extras["plate"]`` holds the mesh, the twist asked for, the card's twist at
+        the end of phase I and at ejection, degrees, and (with ``out``) the animation's
+        file name (None when not rendered).
 
     Raises
     ------
@@ -320,7 +328,11 @@ def plate_spring(scene: Scene, out: str | Path | None = None, progress: bool | N
             write_plate_outputs(exc.partial, path)
         raise
     writer.close()
-    result.extras["plate"]["animation"] = ("none: the plate run writes no animation (the VTK "
-                                           "series shows it)") if render else None
-    write_plate_outputs(result, path)
+    result.extras["plate"]["animation"] = None
+    try:
+        if render if render is not None else scene.output.render:
+            from .render import render_plate_animation
+            result.extras["plate"]["animation"] = render_plate_animation(result, path).name
+    finally:
+        write_plate_outputs(result, path)
     return result
