@@ -140,7 +140,8 @@ def render_plate_animation(result, out: Path, filename: str | None = None) -> Pa
     """
     if not len(result.positions):
         raise ValueError("nothing to render: the run saved no frames")
-    pv = beam_render._pyvista()
+    import pyvista as pv
+    pv.OFF_SCREEN = True
     sc = result.scene
     path = Path(out) / (filename or f"cards.{sc.output.video}")
     pos = beam_render.animation_frames(result.times, sc.output.fps, sc.output.slow_motion)
