@@ -1,6 +1,6 @@
 """CI: the quick validation report meets every tolerance of validation/tolerances.toml.
 
-The report runs once per test session (about 1.5 minutes on 2 cores); each tolerance is
+The report runs once per test session (the ``quick_report`` fixture of conftest.py); each tolerance is
 its own test, so a failure names the tolerance, the case, the measured value and the limit.
 """
 
@@ -10,17 +10,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from validation.report import build_report
 from validation.tolerances import Tolerances
 
 TOLERANCES = Tolerances()
-
-
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    sections = build_report(out, "quick")
-    return out, sections
 
 
 def test_every_comparison_computed(quick_report):

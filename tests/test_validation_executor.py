@@ -29,8 +29,8 @@ def _same(a, b) -> bool:
 
 
 @pytest.mark.slow
-def test_quick_studies_on_two_workers_match_serial(tmp_path):
-    serial = build_report(tmp_path / "serial", "quick", only=STUDIES)
+def test_quick_studies_on_two_workers_match_serial(tmp_path, quick_report):
+    serial = [s for s in quick_report[1] if s.key in STUDIES]     # the session's serial run
     dask = build_report(tmp_path / "dask", "quick", only=STUDIES, workers=2)
     assert [s.key for s in dask] == STUDIES and not any(s.error for s in serial + dask)
     compared = 0
