@@ -63,3 +63,13 @@ def test_the_deck_spacing_follows_from_the_bend():
             assert min(world.clearances(s / 1.15)) == pytest.approx(0.0, abs=1e-8)
     with pytest.raises(ValueError, match="deck.spacing"):
         World(scene.replace(hand={"end_to_end_ratio": 0.80}, deck={"spacing": 5e-4})).check()
+
+
+def test_a_scene_file_with_the_old_rest_keys_names_the_new_ones():
+    """flight.rest_speed / rest_time (a bound on the fastest node) became sleep_speed /
+    sleep_time (a bound on the kinetic energy): an old file gets an error naming both."""
+    from debspring.scene import SceneError, parse_scene
+    with pytest.raises(SceneError, match=r"flight.rest_speed was renamed: use flight.sleep_speed.*line 3"):
+        parse_scene('name = "old"\n[flight]\nrest_speed = 1e-3\n', "old.toml")
+    with pytest.raises(SceneError, match="flight.sleep_time"):
+        load_scene("default").replace(flight={"rest_time": 0.05})
