@@ -211,6 +211,13 @@ class _Dashpots:
 
         return at
 
+    def card_forces(self, beam, state, st, dt):
+        """The compiled form of :meth:`elastic_forces` (:mod:`debspring.step_kernel`)."""
+        inner = super().card_forces(beam, state, st, dt)  # type: ignore[misc]
+        if inner is None or (self.beta_r == 0.0 and self.beta_b == 0.0):
+            return inner
+        return inner.with_dashpots(self.beta_r, self.beta_b)
+
 
 class DampedEnergyMidpoint(_Dashpots, EnergyMidpoint):
     """Energy-conserving midpoint with dashpots (the dissipation is their work only)."""

@@ -37,6 +37,20 @@ class Force(Protocol):
         ...
 
 
+def _of_masses(force: object, masses: Array, build: Callable[[Array], Array], tag: object = None
+               ) -> Array:
+    """``build(masses)``, a term that depends on the node masses (and ``tag``) alone,
+    computed once per masses array (a system passes the same one at every Newton
+    iteration) and returned read-only, since every call shares it."""
+    cached = force.__dict__.get("_of_masses")
+    if cached is None or cached[0] is not masses or cached[1] != tag:
+        value = build(masses)
+        value.setflags(write=False)
+        cached = (masses, tag, value)
+        object.__setattr__(force, "_of_masses", cached)   # a cache, not a field
+    return cached[2]
+
+
 @dataclass(frozen=True)
 class Gravity:
     """Uniform gravity m_i g, with g in m/s^2 (default 9.81 m/s^2 along -y)."""
@@ -44,7 +58,7 @@ class Gravity:
     g: tuple[float, float] = (0.0, -9.81)
 
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
-        return NodeForce(masses[:, None] * np.asarray(self.g, float))
+        return NodeForce(_of_masses(self, masses, lambda m: m[:, None] * np.asarray(self.g, float)))
 
 
 @dataclass(frozen=True)
@@ -63,8 +77,9 @@ class ViscousDamping:
 
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
         c = self.rate * masses
-        return NodeForce(-c[:, None] * velocities, None,
-                         -c[:, None, None] * np.eye(velocities.shape[1]))
+        d = velocities.shape[1]
+        jac = _of_masses(self, masses, lambda m: -(self.rate * m)[:, None, None] * np.eye(d), d)
+        return NodeForce(-c[:, None] * velocities, None, jac)
 
 
 @dataclass(frozen=True)

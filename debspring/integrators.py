@@ -29,51 +29,25 @@ same for both.
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks, newton
+from . import checks, step_kernel
+from .beam import DiscreteBeam
 from .constraints import Constraints
 from .errors import ConvergenceError
 from .newton import NewtonOptions
+from .step_kernel import CardForces
+from .step_problem import Stencil, StepProblem, StepResult
 from .system import State, System
 
 Array = NDArray[np.float64]
-EPS = np.finfo(float).eps
 
 #: Names accepted by :func:`make_integrator`.
 INTEGRATORS = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2", "verlet")
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """A completed step: the new ``state``, the constraint ``reaction`` on each node (N, d)
-    in N (what the constraints push with; zero on free nodes up to the Newton tolerance),
-    and the ``newton_iterations`` it took (summed over halved sub-steps)."""
-
-    state: State
-    reaction: Array
-    newton_iterations: int
-
-
-@dataclass(frozen=True)
-class Stencil:
-    """Coefficients of one implicit scheme for one step (see the module docstring):
-    q_eval = q_base + beta h v1, v_eval = v_base + theta v1, force at t_eval, and
-    q1 = q_end_base + beta_end h v1."""
-
-    v_pred: Array
-    gamma: float
-    q_base: Array
-    beta: float
-    v_base: Array
-    theta: float
-    t_eval: float
-    q_end_base: Array
-    beta_end: float
 
 
 class Integrator(ABC):
@@ -138,8 +112,24 @@ class Integrator(ABC):
         """One attempt at a step of ``dt``; (None, residual) when it fails."""
 
 
+@functools.cache
+def _knows_its_forces(cls: type) -> bool:
+    """Whether the class that defines the ``elastic_forces`` of ``cls`` (the first in its
+    method resolution order) also defines its ``card_forces``."""
+    def owner(name: str) -> type | None:
+        return next((k for k in cls.__mro__ if name in vars(k)), None)
+    return owner("elastic_forces") is owner("card_forces")
+
+
 class _Implicit(Integrator):
-    """Newton on the end-of-step velocity for any one-force-evaluation scheme."""
+    """Newton on the end-of-step velocity for any one-force-evaluation scheme.
+
+    ``fused`` (default True): evaluate a beam's residual and Newton matrix in one compiled
+    call (:mod:`debspring.step_kernel`) where numba is installed; False keeps the NumPy
+    path, the reference the compiled one is tested against.
+    """
+
+    fused: bool = True
 
     @abstractmethod
     def stencil(self, state: State, dt: float) -> Stencil:
@@ -153,8 +143,10 @@ class _Implicit(Integrator):
                 constraints: Constraints) -> StepProblem:
         """The Newton problem of one step, for :meth:`step` or for a joint solve of
         several cards (:mod:`debspring.coupling`)."""
-        return StepProblem(system, state, dt, constraints, self.stencil(state, dt),
-                           self.elastic_forces, self._round_off_floor, self.newton_options.rtol)
+        st = self.stencil(state, dt)
+        return StepProblem(system, state, dt, constraints, st, self.elastic_forces,
+                           self._round_off_floor, self.newton_options.rtol,
+                           self._compiled_forces(system, state, st, dt))
 
     def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
         """A function (q_eval, v1, hessian) -> ElasticState: the internal forces the scheme
@@ -166,136 +158,29 @@ class _Implicit(Integrator):
         kept."""
         return lambda q, v1, hessian: beam.evaluate(q, hessian)
 
+    def card_forces(self, beam, state: State, st: Stencil, dt: float) -> CardForces | None:
+        """The compiled counterpart of :meth:`elastic_forces` for a
+        :class:`~debspring.beam.DiscreteBeam` (:mod:`debspring.step_kernel`), or None. A
+        subclass that overrides ``elastic_forces`` overrides this too, else its steps take
+        the NumPy path (see :meth:`_compiled_forces`)."""
+        return CardForces(beam, state.positions, step_kernel.EVALUATE)
+
+    def _compiled_forces(self, system: System, state: State, st: Stencil,
+                         dt: float) -> CardForces | None:
+        """:meth:`card_forces` where it applies: ``fused`` on, numba there, a beam model,
+        and ``card_forces`` defined by the same class as the ``elastic_forces`` in use
+        (a scheme that adds forces of its own keeps them)."""
+        if not (self.fused and step_kernel.available() and isinstance(system.beam, DiscreteBeam)):
+            return None
+        if not _knows_its_forces(type(self)):
+            return None
+        return self.card_forces(system.beam, state, st, dt)
+
     @staticmethod
     def _round_off_floor(system: System, gh: float) -> float:
         """The velocity residual that round-off alone leaves, m/s: 64 eps EA L / l_min, the
         error of the stiff axial force, over the lightest node's mass, times gh."""
         return gh * system.axial_round_off / system.masses.min()
-
-
-class StepProblem:
-    """Newton's problem for the end-of-step velocity v1 of one model (module docstring).
-
-    The Baraff-Witkin residual v1 - v_hat - gh W F with W = S M^-1 is multiplied through by
-    M: the same roots and Newton steps, but the mass modification touches only the rows of
-    constrained nodes, and the Jacobian M + gh S (beta h K - dF) is assembled without
-    weighting every element. ``extra`` (N, d), N, is a force added to F that does not depend
-    on v1 (the contact forces of a joint solve, :mod:`debspring.coupling`).
-    """
-
-    def __init__(self, system: System, state: State, dt: float, constraints: Constraints,
-                 st: Stencil, elastic_forces, round_off_floor, rtol: float) -> None:
-        self.system, self.state, self.dt, self.stencil = system, state, dt, st
-        self.dim = st.v_pred.shape[1]
-        self.constraints = constraints
-        self.held = held = constraints.constrained_nodes
-        self.s_held = constraints.projector[held]
-        v_hat = st.v_pred.copy()
-        v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
-        v_hat += constraints.constrained_velocity
-        self.v_hat = v_hat
-        # Coulomb friction C R on sliding nodes, R = m (v1 - v_pred) / gh - f their reaction:
-        # S (f + C R) = (S - C) f + C m (v1 - v_pred) / gh, so the rows of those nodes take
-        # S - C in place of S, and the residual the term -C m (v1 - v_pred)
-        self.coulomb = constraints.coulomb_nodes
-        self.c_blocks = constraints.coulomb_blocks * system.masses[self.coulomb, None, None]
-        if len(self.coulomb):
-            at = np.searchsorted(held, self.coulomb)
-            if not np.array_equal(held[np.minimum(at, len(held) - 1)], self.coulomb):
-                raise ValueError("nodes with Coulomb friction must be constrained nodes")
-            self.s_held = self.s_held.copy()
-            self.s_held[at] -= constraints.coulomb_blocks
-        self.gh = st.gamma * dt
-        self.dof_masses = system.dof_masses
-        self.scale = 1.0 / self.dof_masses
-        self.x0 = v_hat.ravel()
-        self._elastic_at = elastic_forces(system.beam, state, st, dt)
-        v_scale = float(np.max(np.abs(v_hat)))
-        floor = round_off_floor(system, self.gh)
-        self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
-        self.step_tol = 1e3 * EPS * (v_scale + floor)
-        self.extra: Array | None = None
-        self._last: dict = {}
-
-    def project(self, f: Array) -> Array:
-        """S f: a force (N, d) with its constrained components removed (with (S - C) f on
-        nodes that slide with Coulomb friction: see __init__)."""
-        if not len(self.held):
-            return f
-        sf = f.copy()
-        sf[self.held] = np.einsum("nab,nb->na", self.s_held, f[self.held])
-        return sf
-
-    def forces(self, x: Array, hessian: bool):
-        """(r, elastic state, external force) at x = v1.ravel()."""
-        st, dt = self.stencil, self.dt
-        v1 = x.reshape(-1, self.dim)
-        q = st.q_base + st.beta * dt * v1
-        elastic = self._elastic_at(q, v1, hessian)
-        ext = self.system.external(st.t_eval, q, st.v_base + st.theta * v1)
-        f = ext.force - elastic.gradient.reshape(-1, self.dim)
-        if self.extra is not None:
-            f = f + self.extra
-        r = self.system.masses[:, None] * (v1 - self.v_hat) - self.gh * self.project(f)
-        if len(self.coulomb):
-            c = self.coulomb
-            r[c] -= np.einsum("kab,kb->ka", self.c_blocks, v1[c] - st.v_pred[c])
-        self._last["x"], self._last["f"] = x, f
-        return r.ravel(), elastic, ext
-
-    def cold_tolerance(self) -> float:
-        """The tolerance a solve from x0 sets itself (relative to its first residual): a
-        warm start begins with a small residual, and a tolerance relative to that would
-        ask for more than round-off allows."""
-        return self.tolerance(float(np.abs(self.residual(self.x0) * self.scale).max()))
-
-    def residual(self, x: Array) -> Array:
-        """r(x), without the Jacobian."""
-        return self.forces(x, False)[0]
-
-    def linearise(self, x: Array) -> tuple[Array, Array]:
-        """(r, J) at x, J in the model layout's form (gbsv storage for the beam)."""
-        st, dt = self.stencil, self.dt
-        r, elastic, ext = self.forces(x, True)
-        c = self.gh * st.beta * dt
-        blocks = None
-        if ext.d_position is not None or ext.d_velocity is not None:
-            dfx = 0.0 if ext.d_position is None else st.beta * dt * ext.d_position
-            dfv = 0.0 if ext.d_velocity is None else st.theta * ext.d_velocity
-            blocks = -self.gh * (dfx + dfv)
-        ab = self.system.beam.layout.step_matrix(c, elastic, blocks, self.held, self.s_held,
-                                                 self.dof_masses, self.coulomb, self.c_blocks)
-        return r, ab
-
-    def solve(self, options: NewtonOptions, start: Array | None = None
-              ) -> tuple[StepResult | None, float]:
-        """Newton on this problem alone: (the step, residual), or (None, residual) when it
-        does not converge. ``start`` is a first guess other than x0 (a warm start from a
-        nearby solution); the tolerance stays the cold solve's (:meth:`cold_tolerance`)."""
-        tol, x = self.tolerance, self.x0
-        if start is not None:
-            tol, x = self.cold_tolerance(), start
-        res = newton.solve(self.linearise, self.residual, x, tol, options,
-                           step_tol=self.step_tol, scale=self.scale)
-        if not res.converged:
-            return None, res.residual
-        return self.finish(res.x, res.iterations), res.residual
-
-    def end_positions(self, v1: Array) -> Array:
-        """q1 (N, d), m, of an end-of-step velocity v1 (N, d), m/s."""
-        return self.stencil.q_end_base + self.stencil.beta_end * self.dt * v1
-
-    def finish(self, x: Array, iterations: int) -> StepResult:
-        """The step at the solution x. ``reaction`` is the force of the mass modification
-        alone; ``extra`` is not part of it."""
-        st = self.stencil
-        v1 = x.reshape(-1, self.dim)
-        if self._last.get("x") is not x:  # the forces at the solution, unless just computed
-            self.forces(x, False)
-        reaction = self.system.masses[:, None] * (v1 - st.v_pred) / self.gh - self._last["f"]
-        s = self.state
-        new = State(s.t + self.dt, self.end_positions(v1), v1, (s.positions, s.velocities, self.dt))
-        return StepResult(new, reaction, iterations)
 
 
 class ImplicitEuler(_Implicit):
@@ -333,6 +218,9 @@ class EnergyMidpoint(ImplicitMidpoint):
             return discrete_gradient(q1, hessian)
 
         return at
+
+    def card_forces(self, beam, state: State, st: Stencil, dt: float) -> CardForces | None:
+        return CardForces(beam, state.positions, step_kernel.DISCRETE_GRADIENT)
 
 
 class BDF2(_Implicit):

@@ -68,15 +68,16 @@ class System:
         """Sum of the external forces and their Jacobian blocks at (t, q, v)."""
         if not self.forces:
             return NodeForce(np.zeros(q.shape))
-        force = np.zeros(q.shape)
-        dq = dv = None
+        force = dq = dv = None
         for f in self.forces:
             nf = f.evaluate(t, q, v, self._masses)
-            force += nf.force
+            force = nf.force if force is None else force + nf.force
             if nf.d_position is not None:
                 dq = nf.d_position if dq is None else dq + nf.d_position
             if nf.d_velocity is not None:
                 dv = nf.d_velocity if dv is None else dv + nf.d_velocity
+        if len(self.forces) == 1:   # the sum is the caller's own array, not the force's
+            force = np.array(force, dtype=float)
         return NodeForce(force, dq, dv)
 
     def kinetic_energy(self, v: Array) -> float:
