@@ -180,7 +180,7 @@ class _Implicit(Integrator):
     def _round_off_floor(system: System, gh: float) -> float:
         """The velocity residual that round-off alone leaves, m/s: 64 eps EA L / l_min, the
         error of the stiff axial force, over the lightest node's mass, times gh."""
-        return gh * system.axial_round_off / system.masses.min()
+        return gh * system.axial_round_off / system.lightest_mass
 
 
 class ImplicitEuler(_Implicit):

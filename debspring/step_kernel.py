@@ -27,6 +27,7 @@ and for an integrator whose ``elastic_forces`` this module does not know.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 
 import numpy as np
@@ -74,7 +75,8 @@ def _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hess
         kernels._stretch_loop(edges, rest, EA, hessian, es, fs, js)
         kernels._bend_loop(edges, lv, EI, natural, measure, hessian, eb, fb, jb)
         return
-    kernels._midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, 0.0, ub0, hessian,
+    # (its us0 is not used: ub0 stands in, the type it was compiled for)
+    kernels._midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, ub0, ub0, hessian,
                            _TINY, fs, js, fb, jb)
     if hessian:
         for e in range(js.shape[0]):
@@ -233,17 +235,15 @@ class CardForces:
                  beta_bend: float = 0.0) -> None:
         if mode not in (EVALUATE, DISCRETE_GRADIENT):
             raise ValueError(f"mode must be EVALUATE (0) or DISCRETE_GRADIENT (1), got {mode!r}")
-        n = beam.n_nodes
         self.beam, self.mode = beam, mode
-        self.q0 = np.ascontiguousarray(q0, dtype=float)
-        self.natural = np.ascontiguousarray(np.broadcast_to(
-            np.asarray(beam.natural_curvature, float), (n - 2,)))
-        self.measure = kernels._MEASURE_CODES[beam.curvature_measure]
+        self.q0 = _writable(q0)
+        self.constants = _constants(beam)
         # the bending energies at q0 of the discrete gradient, as beam.discrete_gradient has them
         self.ub0 = _EMPTY_ENERGIES
         if mode == DISCRETE_GRADIENT:
-            self.ub0 = kernels.bend(self.q0[1:] - self.q0[:-1], beam._voronoi_interior,
-                                    beam.card.EI, self.natural, beam.curvature_measure, False)[0]
+            rest, lv, EA, EI, natural, _ = self.constants
+            self.ub0 = kernels.bend(self.q0[1:] - self.q0[:-1], lv, EI, natural,
+                                    beam.curvature_measure, False)[0]
         self.beta_axial, self.beta_bend = float(beta_axial), float(beta_bend)
 
     def with_dashpots(self, beta_axial: float, beta_bend: float) -> "CardForces":
@@ -260,21 +260,19 @@ class CardForces:
         x = v1.ravel(), m/s, with the Jacobian when asked; f is the net force
         F_ext + F_extra - grad U - grad D before the mass modification. What stays fixed
         over the step is gathered here once, not at every Newton iteration."""
-        st, dt, beam = problem.stencil, problem.dt, self.beam
+        st, dt = problem.stencil, problem.dt
         beta_h, beta_end_h, theta = st.beta * dt, st.beta_end * dt, st.theta
         external, t_eval, gh = problem.system.external, st.t_eval, problem.gh
-        c = gh * st.beta * dt
-        elastic = (self.mode, self.q0, beam.rest_lengths, beam._voronoi_interior,
-                   float(beam.card.EA), float(beam.card.EI), self.natural, self.measure,
-                   self.ub0, float(self.beta_axial * beam.card.EA),
-                   float(self.beta_bend * beam.card.EI), st.theta / beta_h)
-        step = (problem.system.masses, np.ascontiguousarray(problem.v_hat), gh, problem.held,
-                np.ascontiguousarray(problem.s_held), problem.coulomb,
-                np.ascontiguousarray(problem.c_blocks), np.ascontiguousarray(st.v_pred))
-        mode, q0, rest, lv, EA, EI, natural, measure, ub0, bea, bei, scale = elastic
-        masses, v_hat, _, held, s_held, coulomb, c_blocks, v_pred = step
+        c, scale = gh * st.beta * dt, st.theta / beta_h
+        mode, q0, ub0 = self.mode, self.q0, self.ub0
+        rest, lv, EA, EI, natural, measure = self.constants
+        bea, bei = float(self.beta_axial * EA), float(self.beta_bend * EI)
+        masses, v_hat, v_pred = (_writable(a) for a in (problem.system.masses, problem.v_hat,
+                                                        st.v_pred))
+        held, coulomb = problem.held, problem.coulomb
+        s_held, c_blocks = _writable(problem.s_held), _writable(problem.c_blocks)
         n_dofs, n = st.v_pred.size, len(st.v_pred)
-        q_end_base = np.ascontiguousarray(st.q_end_base, dtype=float)
+        q_end_base = _writable(st.q_end_base)
 
         def evaluate(x: Array, jacobian: bool) -> tuple[Array, Array, Array | None]:
             v1 = x.reshape(-1, 2)
@@ -287,11 +285,10 @@ class CardForces:
                 dq, dv = _node_blocks(ext.d_position, n), _node_blocks(ext.d_velocity, n)
                 ab = np.empty((STORAGE_ROWS, n_dofs))
             r, f = np.empty(n_dofs), np.empty(v1.shape)
-            extra = _EMPTY_FORCE if problem.extra is None else \
-                np.ascontiguousarray(problem.extra, dtype=float)
+            extra = _EMPTY_FORCE if problem.extra is None else _writable(problem.extra)
             _card_step(mode, q, v, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural,
-                       measure, ub0, bea, bei, scale, jacobian, c, np.ascontiguousarray(v1),
-                       np.ascontiguousarray(ext.force, dtype=float), extra, dq, dv, beta_h,
+                       measure, ub0, bea, bei, scale, jacobian, c, _writable(v1),
+                       _writable(ext.force), extra, dq, dv, beta_h,
                        theta, masses, v_hat, gh, held, s_held, coulomb, c_blocks, v_pred, r,
                        f, ab)
             return r, f, (ab if jacobian else None)
@@ -303,10 +300,37 @@ _EMPTY_AB = np.zeros((STORAGE_ROWS, 0))
 _EMPTY_FORCE = np.zeros((0, 2))
 
 
+_CONSTANTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _constants(beam) -> tuple:
+    """(rest lengths (N-1,) m, Voronoi lengths of the interior nodes (N-2,) m, EA N,
+    EI N m^2, natural curvatures (N-2,), curvature measure code) of ``beam``, gathered once
+    per beam: they do not change over its life."""
+    hit = _CONSTANTS.get(beam)
+    if hit is None:
+        natural = np.broadcast_to(np.asarray(beam.natural_curvature, float), (beam.n_nodes - 2,))
+        hit = (_writable(beam.rest_lengths), _writable(beam._voronoi_interior),
+               float(beam.card.EA), float(beam.card.EI), _writable(natural),
+               kernels._MEASURE_CODES[beam.curvature_measure])
+        _CONSTANTS[beam] = hit
+    return hit
+
+
 def _node_blocks(jacobian: Array | None, n: int) -> Array:
-    """An external force's node Jacobian blocks as (N, 2, 2), C order; empty for None."""
+    """An external force's node Jacobian blocks as (N, 2, 2) (:func:`_writable`); empty
+    for None."""
     if jacobian is None:
         return _EMPTY_BLOCKS
-    if jacobian.shape != (n, 2, 2) or not jacobian.flags.c_contiguous:
-        return np.ascontiguousarray(np.broadcast_to(jacobian, (n, 2, 2)), dtype=float)
-    return jacobian
+    if jacobian.shape != (n, 2, 2):
+        jacobian = np.broadcast_to(jacobian, (n, 2, 2))
+    return _writable(jacobian)
+
+
+def _writable(a: Array) -> Array:
+    """``a`` as a writable C-ordered float array, copied only where it is not one: numba
+    compiles each layout and a read-only array as types of their own, and the compiled
+    step is built for one."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")

@@ -92,7 +92,7 @@ class StepProblem:
             self.s_held[at] -= constraints.coulomb_blocks
         self.gh = st.gamma * dt
         self.dof_masses = system.dof_masses
-        self.scale = 1.0 / self.dof_masses
+        self.scale = system.inverse_dof_masses
         self.x0 = v_hat.ravel()
         self._elastic_forces = elastic_forces
         self._elastic_at = None   # built by forces() when first needed (not by the compiled path)

@@ -53,6 +53,16 @@ class System:
         return self._dof_masses
 
     @property
+    def inverse_dof_masses(self) -> Array:
+        """1 / :attr:`dof_masses` (dN,), 1/kg."""
+        return self._inverse_dof_masses
+
+    @property
+    def lightest_mass(self) -> float:
+        """The smallest node mass, kg."""
+        return self._lightest_mass
+
+    @property
     def axial_round_off(self) -> float:
         """Round-off floor of the stiff axial force, N: the model's ``round_off_force``
         (64 eps EA L / l_min for the beam)."""
@@ -62,6 +72,10 @@ class System:
         masses = self.beam.masses
         object.__setattr__(self, "_masses", masses)
         object.__setattr__(self, "_dof_masses", np.repeat(masses, self.beam.dim))
+        inverse = 1.0 / self._dof_masses
+        inverse.setflags(write=False)   # shared by every step's problem
+        object.__setattr__(self, "_inverse_dof_masses", inverse)
+        object.__setattr__(self, "_lightest_mass", float(masses.min()))
         object.__setattr__(self, "_axial_round_off", self.beam.round_off_force)
 
     def external(self, t: float, q: Array, v: Array) -> NodeForce:
