@@ -1,9 +1,11 @@
 """The twisted card spring (issue 15, item 4): one card as a 3-D plate, bent and twisted
 in the hand, sprung against the thumb, landing on the floor with Coulomb friction.
 
-The runs use a coarse 7 x 5 mesh and stop shortly after ejection where the test is about
-ejection (phase I, about 0.3-0.4 s simulated, is most of their cost); each takes
-5-15 s on one core, so they are marked slow.
+The runs use a coarse 7 x 5 mesh and stop 5 ms after the release where the test is about
+ejection (the card has left the thumb 4.4-4.8 ms after it; phase I, about 0.3-0.4 s
+simulated, is most of their cost); the gains are twist.toml's (kp 50 N/m, kd 1 N s/m),
+which end phase I sooner and nearer the target than the beam scene's defaults. Each run
+takes 3-9 s on one core, so they are marked slow.
 """
 
 from __future__ import annotations
@@ -64,10 +66,15 @@ def test_twist_angle_of_a_helicoid():
 # -- runs ---------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def ejections():
-    """Twist at ejection by hand.twist (runs stopped 8 ms after release)."""
-    return {tw: card_spring(plate_scene(tw, flight={"max_time": 0.008}))
+def ejections(tmp_path_factory):
+    """Twist at ejection by hand.twist (runs stopped 5 ms after release, still in phase II:
+    the card has left the thumb but not yet its leave_time of 1 ms later); the untwisted
+    run writes its outputs (test_outputs)."""
+    out = tmp_path_factory.mktemp("plate_untwisted")
+    runs = {tw: card_spring(plate_scene(tw, flight={"max_time": 0.005}),
+                            out=out if tw == 0.0 else None)
             for tw in (0.0, 5.0, 10.0)}
+    return runs, out
 
 
 @pytest.mark.slow
@@ -79,70 +86,85 @@ def test_twist_at_ejection_grows_with_the_hand_twist(ejections):
     takes to leave the thumb) has turned the twist over: -5.18 deg at 5, -10.75 at 10.
     The response is linear in the twist as a small-twist response must be: the ratio of
     the changes from twist 0 is 2.05 (2 for linear)."""
-    tw = {k: r.extras["plate"]["twist_at_ejection_deg"] for k, r in ejections.items()}
-    end = ejections[10.0].extras["plate"]["twist_end_of_phase_one_deg"]
+    runs, _ = ejections
+    assert all(r.cards[0].leave_time is not None for r in runs.values())
+    tw = {k: r.extras["plate"]["twist_at_ejection_deg"] for k, r in runs.items()}
+    end = runs[10.0].extras["plate"]["twist_end_of_phase_one_deg"]
     assert abs(end - 10.0) < 1e-2
     assert abs(tw[0.0]) < 0.3
     assert abs(tw[0.0]) < abs(tw[5.0]) < abs(tw[10.0])
     assert abs((tw[10.0] - tw[0.0]) / (tw[5.0] - tw[0.0]) - 2.0) < 0.1
-    for r in ejections.values():
-        # measured 1.5e-13 to 2.6e-13 (the issue asks for 1e-6)
-        assert r.energy_closure < 1e-10
+    for r in runs.values():
+        # measured 8.5e-14 to 2.6e-13, round-off over ~350 steps (the issue asks for 1e-6):
+        # held at 3e-12, about 10x
+        assert r.energy_closure < 3e-12
 
 
 @pytest.mark.slow
 def test_lands_and_rests_without_penetration():
-    """The twisted card to rest on a floor 5 cm below the thumb (implicit Euler to keep
-    the run short; its loss is booked as numerical): it lands, rests on the floor, the
-    books close and no node goes into the floor."""
+    """The twisted card to rest on a floor 5 cm below the thumb (implicit Euler and a
+    flight step of 4 ms, four times the scene's, to keep the run short: 164 steps after
+    the release instead of 652; implicit Euler's loss is booked as numerical): it lands
+    (0.37 s after the release), rests on the floor, the books close and no node goes into
+    the floor."""
     r = card_spring(plate_scene(10.0, model={"integrator": "implicit-euler"},
-                                flight={"ground_height": -0.05}))
+                                flight={"ground_height": -0.05, "dt": 4e-3}))
     c = r.cards[0]
     assert r.status == "ok"
     assert c.first_ground_time is not None and c.rest_time is not None
     assert c.landed_on == "floor"
-    assert abs(c.rest_center[1] + 0.05) < 2e-3     # a card lying on the floor, bowed a little
+    # the card lies flat on the floor: its centre half a thickness (1.5e-4 m) above it,
+    # measured 1.5e-4 m; 1e-3 m fails for a card resting on an edge or bowed up
+    assert abs(c.rest_center[1] + 0.05) < 1e-3
+    # the active set keeps every node on the floor: measured 2.6e-18 m (the engine's
+    # tolerance is 1e-6 m)
     assert r.max_ground_penetration <= 1e-6
-    assert r.energy_closure < 1e-10
+    assert r.energy_closure < 1e-12              # measured 2.1e-14, round-off
 
 
 @pytest.mark.slow
 def test_untwisted_plate_ejects_as_the_beam():
     """Ejection speed of the untwisted plate scene (13 x 9 nodes, the scene default)
-    against the beam scene's, one card, the same bend (end_to_end_ratio 0.85) and gains.
-    Measured: 2.2465 m/s against the beam's 2.1507 (stiffness_model "beam", EI) and
-    2.2556 ("plate-strip", EI / (1 - nu^2)): ratios 1.0445 and 0.9960. The plate carries
-    D b = EI / (1 - nu^2) in cylindrical bending (b^2 / (R h) ~ 300: the card is wide), so
-    its stored energy at the same bend is 1 / (1 - nu^2) = 1.099 times the EI beam's and
-    its speed sqrt(1.099) = 1.048 times; it agrees with the plate strip to 0.4 %, the rest
-    being the free sides' anticlastic boundary layer (width ~ sqrt(R h), a few mm, where
-    the stiffness falls toward EI) and the meshes. (At 7 x 5 nodes the ratios are 1.011
-    and 0.964.) Tolerances: 0.5 % about the measured ratios."""
-    plate = card_spring(plate_scene(0.0, kp=5.0, kd=0.2, model={"nx": 13, "ny": 9},
-                                    flight={"max_time": 0.008}))
-    beams = {sm: card_spring(Scene().replace(card={"stiffness_model": sm}, deck=ONE,
-                                             flight={"max_time": 0.008}, output=QUIET))
+    against the beam scene's, one card, the same bend (end_to_end_ratio 0.85) and gains
+    (twist.toml's, kp 50 N/m and kd 1 N s/m, for all three: phase I ends within 1e-4 of
+    the target). Measured: 2.2383 m/s against the beam's 2.1414 (stiffness_model "beam",
+    EI) and 2.2449 ("plate-strip", EI / (1 - nu^2)): ratios 1.0452 and 0.9971. The plate
+    carries D b = EI / (1 - nu^2) in cylindrical bending (b^2 / (R h) ~ 300: the card is
+    wide), so its stored energy at the same bend is 1 / (1 - nu^2) = 1.099 times the EI
+    beam's and its speed sqrt(1.099) = 1.048 times; it agrees with the plate strip to
+    0.3 %, the rest being the free sides' anticlastic boundary layer (width ~ sqrt(R h), a
+    few mm, where the stiffness falls toward EI) and the meshes. (At 7 x 5 nodes the ratio
+    to the beam is 1.011, at 11 x 7 1.040.) Tolerances: 0.5 % about the measured ratios, a
+    sixth of the 7 x 5 mesh's shift; the angles agree to 0.016 deg, held at 0.1 deg."""
+    plate = card_spring(plate_scene(0.0, model={"nx": 13, "ny": 9},
+                                    flight={"max_time": 0.005}))
+    beams = {sm: card_spring(Scene().replace(card={"stiffness_model": sm},
+                                             hand={"kp": 50.0, "kd": 1.0}, deck=ONE,
+                                             flight={"max_time": 0.005}, output=QUIET))
              for sm in ("beam", "plate-strip")}
     v = plate.cards[0].ejection_speed
-    assert abs(v / beams["beam"].cards[0].ejection_speed - 1.0445) < 5e-3
-    assert abs(v / beams["plate-strip"].cards[0].ejection_speed - 0.9960) < 5e-3
-    assert abs(plate.cards[0].ejection_angle - beams["beam"].cards[0].ejection_angle) < 1.0
+    assert abs(v / beams["beam"].cards[0].ejection_speed - 1.0452) < 5e-3
+    assert abs(v / beams["plate-strip"].cards[0].ejection_speed - 0.9971) < 5e-3
+    assert abs(plate.cards[0].ejection_angle - beams["beam"].cards[0].ejection_angle) < 0.1
 
 
-def test_outputs(tmp_path):
+@pytest.mark.slow
+def test_outputs(ejections):
     """summary.json with the plate's section, energy.csv and the VTK series of the surface
-    (a run stopped by a wall-clock limit in phase II still writes them)."""
+    (the untwisted run of ``ejections``, stopped by flight.max_time in phase II, still
+    writes them)."""
     import json
 
     import meshio
-    r = card_spring(plate_scene(0.0, kp=5.0, kd=0.2, model={"nx": 5, "ny": 3},
-                                flight={"max_time": 0.002}), out=tmp_path)
-    s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["plate"]["nx"] == 5 and "twist_at_ejection_deg" in s["plate"]
+    runs, out = ejections
+    r = runs[0.0]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["plate"]["nx"] == 7 and "twist_at_ejection_deg" in s["plate"]
     assert s["cards"][0]["energy"]["hand_work"] > 0.0
-    assert abs(s["energy_closure"]) < 1e-10
-    frames = sorted((tmp_path / "frames").glob("*.vtu"))
-    assert (tmp_path / "cards.pvd").is_file() and len(frames) == len(r.times)
+    assert abs(s["energy_closure"]) < 3e-12      # as the run's own, round-off
+    assert (out / "energy.csv").stat().st_size > 0
+    frames = sorted((out / "frames").glob("*.vtu"))
+    assert (out / "cards.pvd").is_file() and len(frames) == len(r.times)
     mesh = meshio.read(frames[-1])
-    assert mesh.points.shape == (15, 3) and len(mesh.cells_dict["triangle"]) == 16
+    assert mesh.points.shape == (35, 3) and len(mesh.cells_dict["triangle"]) == 48
     assert np.allclose(mesh.points, r.positions[-1, 0])
