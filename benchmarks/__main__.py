@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,7 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -86,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
         deck_cost.write(out, data)
         print("deck cost:", ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                                       for k, v in data["figures"].items()))
+    if "step" in args.only:
+        # one card's Newton iteration: the compiled step against the NumPy path
+        from . import step_cost
+        step_cost.report(out, quick=args.quick)
     rep.finish()
     return 0
 

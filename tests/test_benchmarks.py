@@ -229,3 +229,25 @@ def test_scene_child_protocol_times_the_runner(monkeypatch):
     out = scenes.measure_in_process(3)
     assert out["wall_s"] >= 0 and out["note"] == "7 steps"
     assert calls == [(3, None, False, False)]   # no output, no progress bar, no rendering
+
+
+# ------------------------------------------------------------------ one card's step
+
+def test_step_cost_times_the_same_problem_on_both_paths():
+    from benchmarks import step_cost
+    from debspring import step_kernel
+    if not step_kernel.available():
+        pytest.skip("numba not installed")
+    for scheme, floor in step_cost.CASES:
+        *_, numpy_problem, x = step_cost.setup(scheme, floor, fused=False)
+        *_, compiled_problem, x2 = step_cost.setup(scheme, floor, fused=True)
+        assert numpy_problem.compiled is None and compiled_problem.compiled is not None
+        # the same card, state and trial velocity: the same residual and matrix to the last
+        # bits (tests/test_step_kernel.py has the tolerance's reasoning)
+        r, ab = numpy_problem.linearise(x)
+        r2, ab2 = compiled_problem.linearise(x2)
+        assert np.abs(r2 - r).max() <= 8 * np.finfo(float).eps * np.abs(r).max()
+        assert np.abs(ab2 - ab).max() <= 8 * np.finfo(float).eps * np.abs(ab).max()
+    figures = step_cost.measure("implicit-euler", False, blocks=1, calls=2)
+    assert set(figures) == set(step_cost.CALLS)
+    assert all(t.median > 0 for pair in figures.values() for t in pair)
