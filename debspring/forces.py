@@ -37,15 +37,15 @@ class Force(Protocol):
         ...
 
 
-def _of_masses(force: object, masses: Array, build: Callable[[Array], Array], tag: object = None
-               ) -> Array:
-    """``build(masses)``, a term that depends on the node masses (and ``tag``) alone,
-    computed once per masses array (a system passes the same one at every Newton
-    iteration) and returned read-only, since every call shares it."""
+def _of_masses(force: object, masses: Array, build: Callable, tag: object = None):
+    """``build(masses)``, an array (or a tuple of arrays) that depends on the node masses
+    (and ``tag``) alone, computed once per masses array (a system passes the same one at
+    every Newton iteration) and returned read-only, since every call shares it."""
     cached = force.__dict__.get("_of_masses")
     if cached is None or cached[0] is not masses or cached[1] != tag:
         value = build(masses)
-        value.setflags(write=False)
+        for a in value if isinstance(value, tuple) else (value,):
+            a.setflags(write=False)
         cached = (masses, tag, value)
         object.__setattr__(force, "_of_masses", cached)   # a cache, not a field
     return cached[2]
@@ -76,10 +76,14 @@ class ViscousDamping:
         checks.nonnegative("damping rate", self.rate)
 
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
-        c = self.rate * masses
         d = velocities.shape[1]
-        jac = _of_masses(self, masses, lambda m: -(self.rate * m)[:, None, None] * np.eye(d), d)
-        return NodeForce(-c[:, None] * velocities, None, jac)
+        minus_c, jac = _of_masses(self, masses, lambda m: _viscous_terms(self.rate * m, d), d)
+        return NodeForce(minus_c * velocities, None, jac)
+
+
+def _viscous_terms(c: Array, d: int) -> tuple[Array, Array]:
+    """-c (N, 1) and the Jacobian blocks -c I (N, d, d) of viscous coefficients c, N s/m."""
+    return -c[:, None], -c[:, None, None] * np.eye(d)
 
 
 @dataclass(frozen=True)

@@ -95,7 +95,9 @@ class StepProblem:
         self.scale = system.inverse_dof_masses
         self.x0 = v_hat.ravel()
         self._elastic_forces = elastic_forces
-        self._elastic_at = None   # built by forces() when first needed (not by the compiled path)
+        # the NumPy path's forces; with the compiled path built by forces() if ever asked
+        self._elastic_at = None if compiled is not None else \
+            elastic_forces(system.beam, state, st, dt)
         v_scale = float(np.max(np.abs(v_hat)))
         floor = round_off_floor(system, self.gh)
         self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
