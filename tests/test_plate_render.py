@@ -166,9 +166,10 @@ def test_thumb_rectangle_lies_on_the_contact_plane():
 
 def test_plate_spring_writes_the_gif(tmp_path):
     """A 5 x 3 card stopped 2 ms after release with render on: cards.gif with the
-    summary naming it (and the run's frames: hold, 1 + floor(0.002 * 40), end)."""
+    summary naming it (and the run's frames: hold, 1 + floor(0.002 * 40), end). The gains
+    are twist.toml's (kp 50 N/m, kd 1 N s/m): phase I ends at 0.38 s, not 0.71 s."""
     import json
-    r = card_spring(scene().replace(model={"nx": 5, "ny": 3}, hand={"kp": 5.0, "kd": 0.2},
+    r = card_spring(scene().replace(model={"nx": 5, "ny": 3}, hand={"kp": 50.0, "kd": 1.0},
                                     flight={"max_time": 0.002}), out=tmp_path, render=True)
     assert r.extras["plate"]["animation"] == "cards.gif"
     assert json.loads((tmp_path / "summary.json").read_text())["plate"]["animation"] \
