@@ -3,14 +3,14 @@
 A Newton iteration of a 25-node card is about a hundred NumPy calls on arrays of 24 to
 900 entries (the element loops of :mod:`debspring.kernels`, the Kelvin-Voigt dashpots of
 :mod:`debspring.damping`, two ``bincount`` scatters, the mass modification of
-:class:`debspring.integrators.StepProblem`), each of which costs about a microsecond
+:class:`~debspring.step_problem.StepProblem`), each of which costs about a microsecond
 however little it computes. Here the same arithmetic runs in one compiled function that
 writes the residual and the gbsv band (:mod:`debspring.banded`) directly:
 
     r = M (v1 - v_hat) - gh S (F_ext + F_extra - grad U - grad D) - C M (v1 - v_pred),
     J = M + S (c (K + theta / (beta h) D_v + D_q) + blocks) - C M,
 
-the residual and Jacobian of :class:`~debspring.integrators.StepProblem` (Baraff &
+the residual and Jacobian of :class:`~debspring.step_problem.StepProblem` (Baraff &
 Witkin 1998, sec. 5, with the Coulomb rows of :mod:`debspring.constraints`), grad U the
 elastic forces of the scheme (the energy gradient at q_eval, or the element discrete
 gradient from q0 to q1 of :mod:`debspring.discrete_gradient`), grad D the edge and
@@ -45,21 +45,21 @@ _EMPTY_ENERGIES = np.zeros(0)
 _TINY = 64.0 * np.finfo(float).eps   # the discrete gradient's round-off threshold
 
 
-def _scatter(ab, terms, first_node, k, c):
-    """Add c * terms[e] (E, 2k, 2k), the matrix of element e on nodes first_node + e ...,
+def _scatter(ab, terms, k, c):
+    """Add c * terms[e] (E, 2k, 2k), the matrix of element e on the k nodes from node e,
     into band storage ab[D + i - j, j] = A[i, j], element by element and row by row, the
     order in which ``numpy.bincount`` adds them in :meth:`ChainLayout.hessian`."""
     for e in range(terms.shape[0]):
-        base = 2 * (first_node + e)
+        base = 2 * e
         for a in range(2 * k):
             for b in range(2 * k):
                 ab[DIAGONAL_ROW + a - b, base + b] += c * terms[e, a, b]
 
 
-def _add_gradient(g, terms, first_node):
-    """g[dofs of element e] += terms[e] (E, m), element by element."""
+def _add_gradient(g, terms):
+    """g[dofs of element e] += terms[e] (E, m), element e on the nodes from node e."""
     for e in range(terms.shape[0]):
-        base = 2 * (first_node + e)
+        base = 2 * e
         for a in range(terms.shape[1]):
             g[base + a] += terms[e, a]
 
@@ -117,20 +117,20 @@ def _card_step(mode, q_eval, v_eval, q0, q_end_base, beta_end_h, rest, lv, EA, E
     _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hessian,
              fs, js, fb, jb)
     g = np.zeros(2 * n)
-    _add_gradient(g, fs, 0)
-    _add_gradient(g, fb, 0)
+    _add_gradient(g, fs)
+    _add_gradient(g, fb)
     damped = beta_EA != 0.0 or beta_EI != 0.0
     if damped:
         gd = np.zeros(2 * n)
         ga, da, sa = np.empty((ne, 4)), np.empty((nh, 4, 4)), np.empty((nh, 4, 4))
         kernels._dashpot_loop(q_eval, v_eval, rest, beta_EA, hessian, ga, da, sa)
-        _add_gradient(gd, ga, 0)
+        _add_gradient(gd, ga)
         if hessian:
             _with_dashpots(js, da, sa, scale)
         if beta_EI > 0.0:
             gb, db, sb = np.empty((ne - 1, 6)), np.empty((nbh, 6, 6)), np.empty((nbh, 6, 6))
             kernels._bend_dashpot_loop(q_eval, v_eval, lv, beta_EI, measure, hessian, gb, db, sb)
-            _add_gradient(gd, gb, 0)
+            _add_gradient(gd, gb)
             if hessian:
                 _with_dashpots(jb, db, sb, scale)
         for i in range(2 * n):
@@ -169,12 +169,12 @@ def _residual(g, v1, force, extra, masses, v_hat, gh, held, s_held, coulomb, c_b
 def _band(ab, js, jb, c, dq, dv, beta_h, theta, gh, held, s_held, masses, coulomb, c_blocks):
     """The step matrix M + S (c K + blocks) - C M in gbsv storage, blocks =
     -gh (beta h dF/dq + theta dF/dv) of the external forces: the steps of
-    :meth:`~debspring.integrators.StepProblem.linearise` and
+    :meth:`~debspring.step_problem.StepProblem.linearise` and
     :meth:`debspring.banded.ChainLayout.step_matrix` in their order."""
     n_dofs = ab.shape[1]
     ab[:] = 0.0
-    _scatter(ab, js, 0, 2, c)
-    _scatter(ab, jb, 0, 3, c)
+    _scatter(ab, js, 2, c)
+    _scatter(ab, jb, 3, c)
     if dq.shape[0] or dv.shape[0]:
         for i in range(n_dofs // 2):
             for a in range(2):
@@ -256,7 +256,7 @@ class CardForces:
 
     def bind(self, problem) -> Callable[[Array, bool], tuple[Array, Array, Array | None]]:
         """The function x -> (r (2N,), f (N, 2) in N, J in gbsv storage or None) of
-        ``problem`` (a :class:`~debspring.integrators.StepProblem` of this beam) at
+        ``problem`` (a :class:`~debspring.step_problem.StepProblem` of this beam) at
         x = v1.ravel(), m/s, with the Jacobian when asked; f is the net force
         F_ext + F_extra - grad U - grad D before the mass modification. What stays fixed
         over the step is gathered here once, not at every Newton iteration."""
