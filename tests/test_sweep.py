@@ -32,9 +32,11 @@ from debspring.sweep import (build_points, parse_option, parse_vary, run_point, 
 from debspring.sweep.executor import Executor  # noqa: E402
 from debspring.sweep.store import PointStore  # noqa: E402
 
-#: The quick scene with one card, its flight cut 50 ms after the release (the card has
-#: left the hand by then, so its ejection is measured): a point is about a second.
-QUICK = load_scene("quick").replace(deck={"n_cards": 1}, flight={"max_time": 0.05})
+#: The quick scene with one card and no frozen stack behind it, its flight cut 50 ms after
+#: the release (the card has left the hand 5 ms after it, so its ejection is measured): a
+#: point is about 0.4 s (0.7-2.5 s with the frozen stack, whose contact phase II resolves).
+QUICK = load_scene("quick").replace(deck={"n_cards": 1, "last_stack": "none"},
+                                    flight={"max_time": 0.05})
 GRID = ["hand.end_to_end_ratio=0.80,0.85", "card.youngs_modulus=4e9,5e9"]
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -153,7 +155,8 @@ def test_resume_after_a_stop(grid_sweep, tmp_path):
     out = tmp_path / "stopped"
     scene = tmp_path / "quick-short.toml"
     scene.write_text('name = "quick"\n[model]\nn_nodes = 15\n[deck]\nn_cards = 1\n'
-                     '[flight]\nmax_time = 0.05\n[output]\nrender = false\nprogress = false\n')
+                     'last_stack = "none"\n[flight]\nmax_time = 0.05\n'
+                     '[output]\nrender = false\nprogress = false\n')
     assert scene_hash(load_scene(scene)) == scene_hash(QUICK)
     args = [sys.executable, "-m", "debspring.cli", "sweep", str(scene), "--vary", GRID[0],
             "--vary", GRID[1], "--out", str(out), "--workers", "2", "--no-progress"]
@@ -221,7 +224,8 @@ def faulty_runner(scene, out):
 
 
 def test_failed_points_are_rows_and_the_rest_go_on(tmp_path):
-    result = sweep(QUICK, ["deck.spacing=2e-4,5e-4,6e-4,7e-4"], tmp_path, workers=2,
+    frozen = QUICK.replace(deck={"last_stack": "frozen"})   # 2e-4 m: the stack meets the card
+    result = sweep(frozen, ["deck.spacing=2e-4,5e-4,6e-4,7e-4"], tmp_path, workers=2,
                    allowed_failures=0, runner=faulty_runner, keep_runs=True, charts=False,
                    progress=False)
     status = {r["deck.spacing"]: (r["status"], r["message"]) for r in result.rows}
