@@ -27,7 +27,6 @@ and for an integrator whose ``elastic_forces`` this module does not know.
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable
 
 import numpy as np
@@ -247,12 +246,10 @@ class CardForces:
         self.beta_axial, self.beta_bend = float(beta_axial), float(beta_bend)
 
     def with_dashpots(self, beta_axial: float, beta_bend: float) -> "CardForces":
-        """The same forces plus edge (``beta_axial``, s) and bending (``beta_bend``, s)
-        dashpots."""
-        out = CardForces.__new__(CardForces)
-        out.__dict__.update(self.__dict__)
-        out.beta_axial, out.beta_bend = float(beta_axial), float(beta_bend)
-        return out
+        """Add edge (``beta_axial``, s) and bending (``beta_bend``, s) dashpots to these
+        forces, in place (each step builds its own); returns self."""
+        self.beta_axial, self.beta_bend = float(beta_axial), float(beta_bend)
+        return self
 
     def bind(self, problem) -> Callable[[Array, bool], tuple[Array, Array, Array | None]]:
         """The function x -> (r (2N,), f (N, 2) in N, J in gbsv storage or None) of
@@ -267,8 +264,8 @@ class CardForces:
         mode, q0, ub0 = self.mode, self.q0, self.ub0
         rest, lv, EA, EI, natural, measure = self.constants
         bea, bei = float(self.beta_axial * EA), float(self.beta_bend * EI)
-        masses, v_hat, v_pred = (_writable(a) for a in (problem.system.masses, problem.v_hat,
-                                                        st.v_pred))
+        masses, v_hat, v_pred = (_writable(problem.system.masses), _writable(problem.v_hat),
+                                 _writable(st.v_pred))
         held, coulomb = problem.held, problem.coulomb
         s_held, c_blocks = _writable(problem.s_held), _writable(problem.c_blocks)
         n_dofs, n = st.v_pred.size, len(st.v_pred)
@@ -300,20 +297,17 @@ _EMPTY_AB = np.zeros((STORAGE_ROWS, 0))
 _EMPTY_FORCE = np.zeros((0, 2))
 
 
-_CONSTANTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
 def _constants(beam) -> tuple:
     """(rest lengths (N-1,) m, Voronoi lengths of the interior nodes (N-2,) m, EA N,
     EI N m^2, natural curvatures (N-2,), curvature measure code) of ``beam``, gathered once
-    per beam: they do not change over its life."""
-    hit = _CONSTANTS.get(beam)
+    per beam (kept on it): a beam is frozen, they do not change over its life."""
+    hit = beam.__dict__.get("_step_constants")
     if hit is None:
         natural = np.broadcast_to(np.asarray(beam.natural_curvature, float), (beam.n_nodes - 2,))
         hit = (_writable(beam.rest_lengths), _writable(beam._voronoi_interior),
                float(beam.card.EA), float(beam.card.EI), _writable(natural),
                kernels._MEASURE_CODES[beam.curvature_measure])
-        _CONSTANTS[beam] = hit
+        object.__setattr__(beam, "_step_constants", hit)   # a cache, not a field
     return hit
 
 
