@@ -56,12 +56,14 @@ class Scheduler:
             if min(c.state.t for c in members) >= end - 1e-12:
                 continue          # stepped already, with a cluster whose step woke its neighbour
             t_c = max(c.state.t for c in members)
-            self._level(members, t_c)
+            # the cards that levelling wakes stay in the cluster for the rest of the step:
+            # left out, they would be moving cards that no cluster of this step can see
+            stepped = set(cluster) | self._level(members, t_c)
             if (fast or end - t_c > slow + 1e-12) and t_c < start - 1e-12:
-                self._level(members, start)
+                stepped |= self._level([deck.cards[k] for k in sorted(stepped)], start)
                 t_c = start
             if fast or end - t_c >= slow - 1e-12:
-                self._advance_to(set(cluster), t_c, end)
+                self._advance_to(stepped, t_c, end)
         deck.time = end
         deck.stats["steps"] += 1
         asleep = sum(not c.moving for c in deck.cards)
@@ -71,15 +73,18 @@ class Scheduler:
             if not c.moving:
                 c.at(end)
 
-    def _level(self, members: list[CardState], t: float) -> None:
+    def _level(self, members: list[CardState], t: float) -> set[int]:
         """Step the members of a cluster that lag behind time ``t`` (s) up to it, each set
-        of equal time on its own."""
+        of equal time on its own; return the cards stepped, with those their steps woke."""
         behind: dict[float, set[int]] = {}
         for c in members:
             if c.state.t < t - 1e-12:
                 behind.setdefault(c.state.t, set()).add(c.index)
+        stepped: set[int] = set()
         for t0, group in behind.items():
-            self._advance_to(group, t0, t)
+            self._advance_to(group, t0, t)        # take() adds the cards it wakes to group
+            stepped |= group
+        return stepped
 
     def _advance_to(self, members: set[int], t0: float, t1: float) -> None:
         """Step the cluster ``members`` from t0 to t1 (s); its cards then carry t1 exactly,
