@@ -1,0 +1,90 @@
+"""The world-step scheduler (debspring.spring.scheduler) through its interfaces, with a
+stepper that records its calls: which cards each cluster step moves, and from when.
+
+A card woken while a lagging cluster is brought level must be stepped with that cluster
+for the rest of the world step. The 52-card deck showed the failure this guards against:
+at 0.9834 s cluster [4..8], levelled from 0.9825 s, woke cards 0 and 1, then stepped on
+without them, and passed through them (a node 1.13e-4 m deep).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from debspring.spring.deck import FLIGHT, REST, Deck
+from debspring.spring.scheduler import Scheduler
+from debspring.system import State
+
+FLIGHT_DT = 1e-3  # s
+
+
+class _Card:
+    """The part of a CardState the scheduler reads: phase, clock, positions, speed."""
+
+    def __init__(self, index: int, t: float, x: float, phase: str = FLIGHT) -> None:
+        self.index, self.phase, self.awake = index, phase, False
+        q = np.column_stack([np.linspace(x, x + 0.05, 5), np.zeros(5)])
+        self.state = State(t, q, np.zeros_like(q))
+
+    @property
+    def moving(self) -> bool:
+        return self.phase == FLIGHT
+
+    def at(self, t: float) -> None:
+        self.state = State(t, self.state.positions, self.state.velocities)
+
+    def top_speed(self) -> float:
+        return 0.0
+
+
+class _Stepper:
+    """Records (members, t0, dt) of each cluster step; the first step from ``wake_at``
+    wakes card ``wakes`` (adds it to the members, as ClusterStep.take does)."""
+
+    def __init__(self, deck: Deck, wakes: int, wake_at: float) -> None:
+        self.deck, self.wakes, self.wake_at, self.calls = deck, wakes, wake_at, []
+
+    def take(self, members: set[int], dt: float, depth: int) -> None:
+        t0 = min(self.deck.cards[k].state.t for k in members)
+        self.calls.append((sorted(members), t0, dt))
+        if abs(t0 - self.wake_at) < 1e-12 and self.wakes not in members:
+            self.deck.cards[self.wakes].phase = FLIGHT
+            self.deck.cards[self.wakes].at(t0)
+            members.add(self.wakes)
+        for k in members:
+            self.deck.cards[k].at(t0 + dt)
+
+
+def _scheduler(cards: list[_Card], linked: tuple[int, int], wakes: int, wake_at: float):
+    deck = Deck(cards)
+    deck.links = SimpleNamespace(a=np.array([linked[0]]), b=np.array([linked[1]]))
+    deck.time = max(c.state.t for c in cards)
+    scene = SimpleNamespace(flight=SimpleNamespace(dt=FLIGHT_DT),
+                            release=SimpleNamespace(dt=1e-4), hand=SimpleNamespace(dt=1e-3))
+    world = SimpleNamespace(scene=scene, contact_thickness=3e-4)
+    stepper = _Stepper(deck, wakes, wake_at)
+    sleeping = SimpleNamespace(wake_held=lambda dt: set())
+    return Scheduler(world, deck, sleeping, stepper), stepper
+
+
+def test_a_card_woken_while_levelling_steps_with_the_cluster():
+    # card 0 lags a flight step behind card 1 (they touch); levelling card 0 wakes card 2
+    cards = [_Card(0, 0.0, 0.0), _Card(1, FLIGHT_DT, 0.01), _Card(2, FLIGHT_DT, 0.5, REST)]
+    sched, stepper = _scheduler(cards, (0, 1), wakes=2, wake_at=0.0)
+    sched.advance(FLIGHT_DT)
+    assert stepper.calls[0] == ([0], 0.0, pytest.approx(FLIGHT_DT))
+    members, t0, dt = stepper.calls[-1]
+    assert members == [0, 1, 2]
+    assert t0 == pytest.approx(FLIGHT_DT) and dt == pytest.approx(FLIGHT_DT)
+    assert all(c.state.t == pytest.approx(2 * FLIGHT_DT) for c in cards)
+
+
+def test_a_cluster_already_level_is_stepped_once():
+    cards = [_Card(0, 0.0, 0.0), _Card(1, 0.0, 0.01), _Card(2, 0.0, 0.5, REST)]
+    sched, stepper = _scheduler(cards, (0, 1), wakes=2, wake_at=-1.0)
+    sched.advance(FLIGHT_DT)
+    assert stepper.calls == [([0, 1], 0.0, pytest.approx(FLIGHT_DT))]
+    assert cards[2].state.t == pytest.approx(FLIGHT_DT)      # a still card keeps the world's time
