@@ -1,7 +1,9 @@
 """Richardson extrapolation, the scene resolution study, its cache and the auto-resolution.
 
-The extrapolation is checked on ladders with a known limit and order; the study runs the
-quick scene's card 1 on short ladders (about 15 s), once per module.
+The extrapolation is checked on ladders with a known limit and order; the study is card 1
+of the default scene on the quick report's ladders (nodes 13, 25, 49; steps x 1, 1/2, 1/4):
+the report's own study where the session runs the quick report, else run once for this
+module (about 15 s; conftest ``default_scene_study``).
 """
 
 from __future__ import annotations
@@ -55,10 +57,10 @@ def test_node_ladder_halves_the_spacing():
 # ----------------------------------------------------------------------------- the study
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory):
+def study(default_scene_study, tmp_path_factory):
+    scene, st = default_scene_study               # 25 nodes: ladders 13, 25, 49 and dt0/1, /2, /4
+    assert st.nodes == [13, 25, 49] and st.dt_factors == [1.0, 0.5, 0.25]
     cache = tmp_path_factory.mktemp("cache")
-    scene = load_scene("quick")                   # 15 nodes: ladders 15, 29, 57 and dt0/1, /2, /4
-    st = res.run_study(scene, node_levels=(0, 1, 2), dt_levels=(0, 1, 2))
     res.save_study(st, cache)
     return scene, st, cache
 
@@ -66,7 +68,7 @@ def study(tmp_path_factory):
 def test_phase_one_converges_as_dl_squared(study):
     _, st, _ = study
     # the bent card's shape and end load are the static elastica's, O(dl^2) (issue 2);
-    # measured 2.0, a first-order error (a pin an edge off) gives ~1
+    # measured 1.99 (both), a first-order error (a pin an edge off) gives ~1
     for name in ("phase1_mid_deflection_m", "phase1_end_load_N"):
         assert 1.8 <= st.node_extrapolation(name).order <= 2.3
         assert st.dt_extrapolation(name).errors == (0.0, 0.0, 0.0)   # hand.dt is not refined
@@ -75,12 +77,13 @@ def test_phase_one_converges_as_dl_squared(study):
 def test_error_estimate_from_cache(study):
     scene, st, cache = study
     est = res.error_estimate(scene, cache_dir=cache)
-    i = st.nodes.index(15)
+    i = st.nodes.index(25)
     speed = est["card1"]["ejection_speed_m_s"]
     assert speed["error"] == pytest.approx(st.node_extrapolation("ejection_speed_m_s").errors[i]
                                            + st.dt_extrapolation("ejection_speed_m_s").errors[0])
-    # the four cards of the quick scene share card 1's physics: the same study serves them
-    assert res.error_estimate(scene.replace(deck={"n_cards": 4}), cache_dir=cache) == est
+    # the default scene's four cards and a deck of two share card 1's physics: the same
+    # study serves them
+    assert res.error_estimate(scene.replace(deck={"n_cards": 2}), cache_dir=cache) == est
     # an unstudied resolution or other physics has no estimate without a run
     assert res.error_estimate(scene.replace(model={"n_nodes": 21}), cache_dir=cache) is None
     with pytest.raises(ValueError, match="node_levels"):
@@ -131,15 +134,17 @@ def test_cli_tolerance_and_estimate_error(study, tmp_path, monkeypatch, capsys):
     loose = 1.01 * max(max(res._ejection_errors(st, i, j)) for i in range(len(st.nodes))
                        for j in range(len(st.dt_factors)))
     out = tmp_path / "run"
-    assert main(["spring", "quick", "--out", str(out), "--cards", "1", "--no-render",
+    assert main(["spring", "default", "--out", str(out), "--cards", "1", "--no-render",
                  "--no-progress", "--tolerance", f"{loose:.6g}"]) == 0
     said = capsys.readouterr().out
-    assert "n_nodes = 15" in said and "coarsest" in said
+    assert "n_nodes = 13" in said and "coarsest" in said
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["resolution"]["n_nodes"] == 15 and "why" in summary["resolution"]
+    assert summary["resolution"]["n_nodes"] == 13 and "why" in summary["resolution"]
     est = summary["error_estimate"]["card1"]["ejection_speed_m_s"]
-    assert est["error"] == pytest.approx(res.error_estimate(scene, cache_dir=cache)
+    # the run's error bar is the study's at the resolution it chose (13 nodes, dt0)
+    chosen = scene.replace(model={"n_nodes": 13})
+    assert est["error"] == pytest.approx(res.error_estimate(chosen, cache_dir=cache)
                                          ["card1"]["ejection_speed_m_s"]["error"])
-    assert main(["spring", "quick", "--out", str(tmp_path / "no"), "--cards", "1", "--no-render",
-                 "--no-progress", "--tolerance", "1e-9"]) == 2
+    assert main(["spring", "default", "--out", str(tmp_path / "no"), "--cards", "1",
+                 "--no-render", "--no-progress", "--tolerance", "1e-9"]) == 2
     assert "best reachable" in capsys.readouterr().err
