@@ -19,6 +19,7 @@ At the smallest step (MAX_HALVINGS) the run goes on and the step is counted.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import coupling
 from ..errors import ConvergenceError
@@ -27,6 +28,8 @@ from .contact_solver import ContactSolver, StepOutcome, box_pairs
 from .deck import CardState, Deck, touching
 from .sleeping import Sleeping
 from .world import World, boxes_meet
+
+Array = NDArray[np.float64]
 
 #: How often a world step is split in two at most.
 MAX_HALVINGS = 6
@@ -64,7 +67,7 @@ class ClusterStep:
         cards = self.deck.cards
         for _ in range(len(cards)):
             moving = [cards[k] for k in sorted(members)]
-            fixed = self.sleeping.asleep_near(moving, dt)
+            fixed = {**self.sleeping.asleep_near(moving, dt), **self._outsiders_near(members, dt)}
             idx = set(members)
             q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
             links = self.deck.links
@@ -81,6 +84,26 @@ class ClusterStep:
         q1 = {**fixed, **{k: tr.state.positions for k, tr in out.trials.items()}}
         curvature, work = self._accept(moving, out, q0, q1, fixed, start_depth, dt, depth)
         self._commit(members, moving, out, curvature, work, dt)
+
+    def _outsiders_near(self, members: set[int], dt: float) -> dict[int, Array]:
+        """Moving cards of other clusters that a member may reach in a step of ``dt`` (s),
+        by deck index: their positions (N, 2), m. Clusters keep apart cards that cannot
+        meet within a world step, so these are the neighbours of a card this cluster woke
+        that could not join it (stepped already, or at another time: the cluster is in a
+        halved sub-step). They are still partners of infinite mass for the step, as
+        sleeping cards are: seen, so that neither cluster passes through the other."""
+        cards = self.deck.cards
+        mine = [cards[k] for k in members]
+        out: dict[int, Array] = {}
+        for o in cards:
+            if o.index in members or not o.moving:
+                continue
+            for c in mine:
+                reach = 2.0 * self.h_c + 2.0 * dt * (o.top_speed() + c.top_speed())
+                if boxes_meet(o.state.positions, c.state.positions, reach):
+                    out[o.index] = o.state.positions
+                    break
+        return out
 
     def _unstepped_near(self, woke: set[int], members: set[int], t0: float, dt: float) -> set[int]:
         """Moving cards of other clusters, not yet stepped from ``t0`` (s), that the cards
