@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,9 +20,11 @@ from . import checks
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class NodeForce:
-    """Force on each node (N, 2) in N with optional Jacobian blocks (N, 2, 2)."""
+class NodeForce(NamedTuple):
+    """Force on each node (N, 2) in N with optional Jacobian blocks (N, 2, 2).
+
+    Immutable; a named tuple rather than a frozen dataclass because one is built for every
+    force at every Newton iteration (0.3 us against 0.5 us)."""
 
     force: Array
     d_position: Array | None = None
