@@ -7,6 +7,10 @@ wall time against time with the cards landed, and against the cards awake) and
 ``deck_cost.json`` (the run's figures: wall time, slept card-steps, unresolved steps,
 penetrations, energy closure, the fitted cost per awake card). With sleeping, a step costs
 what its moving cards cost: flat in the cards landed, growing with the cards awake.
+
+``--snapshot-window T0 T1`` also pickles the run's stepping machinery after every world
+step that ends between T0 and T1 s (``DIR/snapshots/step-<t>.pkl``), so that a slow or
+wrong world step can be replayed alone: ``python -m benchmarks.replay_step FILE``.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -21,21 +26,27 @@ from pathlib import Path
 import numpy as np
 
 
-def run(n_cards: int = 13, wall_limit: float | None = None) -> dict:
-    """Run the default scene with ``n_cards`` cards; its per-step table and figures."""
+def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | None = None,
+        window: tuple[float, float] = (0.0, 0.0)) -> dict:
+    """Run the default scene with ``n_cards`` cards; its per-step table and figures.
+    ``snapshots``: a folder for the pickled machinery after each world step ending within
+    ``window`` (s)."""
     from debspring import load_scene
     from debspring.spring import CardSpring
     scene = load_scene("default").replace(deck={"n_cards": n_cards},
                                           output={"render": False, "progress": False})
     rows: list[tuple[float, float, int, int, int]] = []
+    spring = _Snapshots(scene, snapshots, window, progress=False, wall_limit=wall_limit)
 
     def on_step(deck, wall: float) -> None:
         awake = sum(c.moving for c in deck.cards)
         landed = sum(c.summary.first_ground_time is not None for c in deck.cards)
         rows.append((deck.time, wall, awake, len(deck.cards) - awake, landed))
+        spring.save(deck.time)
 
+    spring.step_callback = on_step
     t0 = time.perf_counter()
-    res = CardSpring(scene, progress=False, wall_limit=wall_limit, step_callback=on_step).run()
+    res = spring.run()
     wall = time.perf_counter() - t0
     table = np.array(rows)
     fit = np.polyfit(table[:, 2], table[:, 1], 1) if len(table) > 2 else (np.nan, np.nan)
@@ -56,6 +67,34 @@ def run(n_cards: int = 13, wall_limit: float | None = None) -> dict:
         "step_cost_per_awake_card_s": float(fit[0]), "step_cost_base_s": float(fit[1]),
     }
     return {"figures": figures, "table": table}
+
+
+def _snapshots_class():
+    from debspring.spring import CardSpring
+
+    class Snapshots(CardSpring):
+        """A CardSpring that keeps its scheduler and events, to pickle them."""
+
+        def __init__(self, scene, folder: Path | None, window: tuple[float, float], **kw) -> None:
+            super().__init__(scene, **kw)
+            self.folder, self.window, self.machinery = folder, window, None
+            if folder is not None:
+                folder.mkdir(parents=True, exist_ok=True)
+
+        def engine(self, deck, frozen):
+            self.machinery = super().engine(deck, frozen)
+            return self.machinery
+
+        def save(self, t: float) -> None:
+            if self.folder is not None and self.window[0] <= t <= self.window[1]:
+                with open(self.folder / f"step-{t:.5f}.pkl", "wb") as f:
+                    pickle.dump(self.machinery, f)
+
+    return Snapshots
+
+
+def _Snapshots(scene, folder, window, **kw):
+    return _snapshots_class()(scene, folder, window, **kw)
 
 
 def write(out: Path, data: dict) -> None:
@@ -97,8 +136,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cards", type=int, default=13, help="cards in the deck (default 13; 52: the deck)")
     ap.add_argument("--out", default="benchmark-results", help="output folder")
     ap.add_argument("--wall-limit", type=float, default=None, help="stop after this many wall seconds")
+    ap.add_argument("--snapshot-window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                    help="pickle the stepping machinery after each world step ending between T0 "
+                         "and T1 s into OUT/snapshots (replay: python -m benchmarks.replay_step)")
     args = ap.parse_args(argv)
-    data = run(args.cards, args.wall_limit)
+    snaps = Path(args.out) / "snapshots" if args.snapshot_window else None
+    data = run(args.cards, args.wall_limit, snaps, tuple(args.snapshot_window or (0.0, 0.0)))
     write(Path(args.out), data)
     print(json.dumps(data["figures"], indent=2))
     return 0
