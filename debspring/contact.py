@@ -72,6 +72,9 @@ MAX_SWITCHES = 2
 #: a stop within the step) otherwise flips between stick and slip on round-off, a pass of
 #: the active set each time; 1e-3 of the friction force is far below what the tests see.
 CONE_TOLERANCE = 1e-3
+#: Margin (m) by which :meth:`Obstacle.clear_of` keeps a node clear before it skips the
+#: exact query: far above the round-off of a gap (1e-17 m), far below any contact depth.
+CLEAR_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -115,6 +118,16 @@ class Obstacle(ABC):
     def bounds(self) -> tuple[Array, Array] | None:
         """Axis-aligned box (lo, hi) of the obstacle, m; None when unbounded."""
         return None
+
+    def clear_of(self, points: Array, depth: float) -> bool:
+        """True only where no node of ``points`` (M, 2) can be deeper than ``depth`` (m)
+        in the obstacle: a cheap test that lets :meth:`ContactSet.update` skip
+        :meth:`query` (False: unknown, query)."""
+        return False
+
+    def applies(self, points: Array) -> NDArray[np.bool_]:
+        """``query(points).inside``: whether the obstacle applies to each node."""
+        return self.query(points).inside
 
 
 @dataclass(eq=False)
@@ -161,6 +174,19 @@ class HalfPlane(Obstacle):
         normal = np.broadcast_to(self.normal, points.shape).copy()
         return Proximity(dist - self.offset, normal, points - dist[:, None] * self.normal,
                          inside, np.zeros_like(points))
+
+    def clear_of(self, points: Array, depth: float) -> bool:
+        # the gaps to well above round-off (1e-9 m of slack): query's own are not needed
+        gap = (points[:, 0] - self.origin[0]) * self.normal[0] + \
+            (points[:, 1] - self.origin[1]) * self.normal[1] - self.offset
+        return bool(gap.min() > CLEAR_SLACK - depth)
+
+    def applies(self, points: Array) -> NDArray[np.bool_]:
+        rel = points - self.origin
+        inside = rel @ self.normal - self.offset > -self.depth
+        if self.along is not None:
+            inside &= rel @ np.asarray(self.along) <= self.extent
+        return inside
 
 
 def closest_on_polyline(points: Array, chain: Array) -> tuple[Array, Array, NDArray[np.int64], Array]:
@@ -226,6 +252,9 @@ class Polyline(Obstacle):
         vs = (1.0 - t)[:, None] * self.velocities[j] + t[:, None] * self.velocities[j + 1]
         return Proximity(dist - self.offset, normal, point, np.ones(len(points), bool), vs, j, t)
 
+    def applies(self, points: Array) -> NDArray[np.bool_]:
+        return np.ones(len(points), bool)
+
 
 @dataclass(eq=False)
 class PolynomialCurve(Obstacle):
@@ -289,6 +318,9 @@ class PolynomialCurve(Obstacle):
         s = (w - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
         u = np.polynomial.polynomial.polyval(s, self.coefficients)
         return self.origin + w[:, None] * self.axis + u[:, None] * self.front
+
+    def applies(self, points: Array) -> NDArray[np.bool_]:
+        return np.ones(len(points), bool)
 
     def query(self, points: Array, far: float | None = None) -> Proximity:
         """Closest points of ``points`` (M, 2) in m on the curve.
@@ -552,12 +584,13 @@ class ContactSet:
         With ``obstacles``, a node sliding on an obstacle with exact Coulomb friction, held
         by that one row only, carries its friction mu R_n implicitly, R_n the reaction of
         the solve itself (:meth:`Constraints.slide_with_friction`); :meth:`friction` then
-        leaves it out, and its load is not lagged by a pass."""
-        out = base.copy()
+        leaves it out, and its load is not lagged by a pass. Without active contacts the
+        result is ``base`` itself (read, never written, by the step)."""
         nodes, dirs, vals, _ = self.rows()
         self._implicit = {}
         if not nodes.size:
-            return out
+            return base
+        out = base.copy()
         a = np.eye(2) - base.projector            # constrained subspace of the base
         b = np.einsum("nab,nb->na", a, base.velocity)
         np.add.at(a, nodes, dirs[:, :, None] * dirs[:, None, :])
@@ -623,18 +656,21 @@ class ContactSet:
         """The reaction (N, 2) of the trial step shared among the active contacts of each
         node: per obstacle key the normal and tangential components (N,) along n and t."""
         out = {k: (np.zeros(self.n_nodes), np.zeros(self.n_nodes)) for k in self.states}
+        active = {k: st.active for k, st in self.states.items()}
+        active = {k: act for k, act in active.items() if act.any()}
+        if not active:              # a card in the air: nothing to share
+            return out
         count = np.zeros(self.n_nodes)
-        for st in self.states.values():
-            count += st.active
+        for act in active.values():
+            count += act
         single = count == 1
-        for key, st in self.states.items():
-            act = st.active
+        for key, act in active.items():
             one = act & single
-            n = st.normal[one]
+            n = self.states[key].normal[one]
             out[key][0][one] = np.einsum("ma,ma->m", reaction[one], n)
             out[key][1][one] = np.einsum("ma,ma->m", reaction[one], tangent_of(n))
         for i in np.flatnonzero(count > 1):     # squeezed between two surfaces: rare
-            keys = [k for k, st in self.states.items() if st.active[i]]
+            keys = [k for k, act in active.items() if act[i]]
             normals = np.array([self.states[k].normal[i] for k in keys])
             coef, *_ = np.linalg.lstsq(normals.T, reaction[i], rcond=None)
             for k, c in zip(keys, coef):
@@ -656,45 +692,23 @@ class ContactSet:
         refreshes the friction loads R_n and slip speeds s from ``v_mean`` (the scheme's
         velocity over the step, default v1) and reports their largest relative change."""
         v_mean = v1 if v_mean is None else v_mean
-        joined = left = n_stuck = n_slipped = 0
-        change = 0.0
+        joined = left = 0
+        counts = [0, 0, 0.0]         # stuck, slipped, largest friction change
         parts = self.split_reaction(reaction)
         if not hasattr(self, "_joined"):
             self.begin_step()
         for key, obs in obstacles.items():
             st = self.state(key)
             was_joined = self._joined.setdefault(key, np.zeros(self.n_nodes, bool))
-            rn = parts.get(key, (np.zeros(self.n_nodes), None))[0]
             act = st.active
-            # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
-            # a node that joined in this step and is pulled (its neighbours stopped it short
-            # of the surface) leaves once; if it penetrates again it stays for the step
-            let_go = self._let_go.setdefault(key, np.zeros(self.n_nodes, bool))
-            leave = act & (rn < 0.0) & (~was_joined | ~let_go)
-            let_go |= leave & was_joined
-            keep = act & ~leave
-            if obs.stick_slip and obs.friction > 0.0:
-                rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]
-                stuck, slipped, change = self._stick_slip(key, st, obs, keep, rn, rt, v_mean, change)
-                n_stuck += stuck
-                n_slipped += slipped
-            elif keep.any() and obs.friction > 0.0:
-                old = st.normal_force[keep]
-                new = np.maximum(rn[keep], 0.0)
-                scale = max(float(np.max(new)), 1e-12)
-                change = max(change, float(np.max(np.abs(new - old))) / scale)
-                vt = np.einsum("na,na->n", v_mean[keep] - st.surface_velocity[keep],
-                               tangent_of(st.normal[keep]))
-                s_new = np.sqrt(vt * vt + self.stick_speed**2)
-                weight = new / scale     # nodes that carry load decide
-                change = max(change, float(np.max(weight * np.abs(s_new - st.speed[keep]) / s_new)))
-                st.speed[keep] = s_new
-            st.normal_force[act] = np.maximum(rn[act], 0.0)
-            st.mode[leave] = FREE
-            left += int(leave.sum())
+            if act.any():
+                leave = self._leave(key, st, obs, act, was_joined, parts, v_mean, counts)
+                left += int(leave.sum())
+                free = np.flatnonzero(~st.active & ~leave)
+            else:                    # nothing held, nothing to leave
+                free = np.arange(self.n_nodes)
             # join: a free node whose end-of-step position penetrates
-            free = np.flatnonzero(~st.active & ~leave)
-            if free.size:
+            if free.size and not obs.clear_of(q1[free], self.join_tolerance):
                 # only penetration matters here: the stack may skip nodes surely clear of it
                 prox = obs.query(q1[free], far=0.0) if isinstance(obs, PolynomialCurve) \
                     else obs.query(q1[free])
@@ -707,11 +721,45 @@ class ContactSet:
             # an active node that left the obstacle's extent (slid off the thumb tip)
             actn = np.flatnonzero(st.active)
             if actn.size:
-                prox = obs.query(q1[actn])
-                off = actn[~prox.inside]
+                off = actn[~obs.applies(q1[actn])]
                 st.mode[off] = FREE
                 left += int(off.size)
-        return Update(joined, left, n_stuck, n_slipped, change)
+        return Update(joined, left, counts[0], counts[1], counts[2])
+
+    def _leave(self, key: str, st: NodeContacts, obs: Obstacle, act, was_joined, parts,
+               v_mean: Array, counts: list) -> NDArray[np.bool_]:
+        """The leave rule and the friction loads of the active nodes ``act`` of one
+        obstacle (:meth:`update`); returns the nodes that leave. ``counts`` (stuck,
+        slipped, largest relative friction change) are added to in place."""
+        rn = parts.get(key, (np.zeros(self.n_nodes), None))[0]
+        # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
+        # a node that joined in this step and is pulled (its neighbours stopped it short
+        # of the surface) leaves once; if it penetrates again it stays for the step
+        let_go = self._let_go.setdefault(key, np.zeros(self.n_nodes, bool))
+        leave = act & (rn < 0.0) & (~was_joined | ~let_go)
+        let_go |= leave & was_joined
+        keep = act & ~leave
+        change = counts[2]
+        if obs.stick_slip and obs.friction > 0.0:
+            rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]
+            stuck, slipped, change = self._stick_slip(key, st, obs, keep, rn, rt, v_mean, change)
+            counts[0] += stuck
+            counts[1] += slipped
+        elif keep.any() and obs.friction > 0.0:
+            old = st.normal_force[keep]
+            new = np.maximum(rn[keep], 0.0)
+            scale = max(float(np.max(new)), 1e-12)
+            change = max(change, float(np.max(np.abs(new - old))) / scale)
+            vt = np.einsum("na,na->n", v_mean[keep] - st.surface_velocity[keep],
+                           tangent_of(st.normal[keep]))
+            s_new = np.sqrt(vt * vt + self.stick_speed**2)
+            weight = new / scale     # nodes that carry load decide
+            change = max(change, float(np.max(weight * np.abs(s_new - st.speed[keep]) / s_new)))
+            st.speed[keep] = s_new
+        counts[2] = change
+        st.normal_force[act] = np.maximum(rn[act], 0.0)
+        st.mode[leave] = FREE
+        return leave
 
     def _stick_slip(self, key: str, st: NodeContacts, obs: Obstacle, keep, rn: Array, rt: Array,
                     v_mean: Array, change: float) -> tuple[int, int, float]:
@@ -774,6 +822,8 @@ def impact_reset(v0: Array, contacts: ContactSet, masses: Array,
     Returns (velocities (N, 2), kinetic energy change J).
     """
     v = np.array(v0, float)
+    if not contacts.any_active(obstacles):
+        return v, 0.0
     ke = lambda w: 0.5 * float(np.einsum("n,na,na->", masses, w, w))
     e0 = ke(v)
     for key, st in contacts.states.items():

@@ -337,18 +337,33 @@ def _row_matrix(contacts: CardContacts, rows: Rows, direction: Array, card: int,
                 scale: float = 1.0) -> Array:
     """(R, 2N) matrix of ``direction`` rows on the DOFs of ``card``: +direction at node i
     where the card is a, -(1 - t) and -t times it at j, j + 1 where it is b."""
-    out = np.zeros((len(rows.contact), n_nodes, 2))
-    c = rows.contact
-    r = np.arange(len(c))
-    on_a = contacts.a[c] == card
-    on_b = contacts.b[c] == card
-    out[r[on_a], contacts.node[c[on_a]]] += scale * direction[on_a]
-    ra, cb = r[on_b], c[on_b]
-    w = contacts.weight[cb][:, None]
-    # one (row, node) pair per row and side: plain indexing adds without collisions
-    out[ra, contacts.segment[cb]] -= scale * (1.0 - w) * direction[on_b]
-    out[ra, contacts.segment[cb] + 1] -= scale * w * direction[on_b]
-    return out.reshape(len(c), 2 * n_nodes)
+    return _RowPattern(contacts, rows, card, n_nodes).matrix(direction, scale)
+
+
+class _RowPattern:
+    """Where the rows of ``rows`` act on the DOFs of ``card`` (N nodes), gathered once for
+    every row matrix of that card (:func:`_row_matrix`)."""
+
+    def __init__(self, contacts: CardContacts, rows: Rows, card: int, n_nodes: int) -> None:
+        c = rows.contact
+        self.n_rows, self.n_nodes = len(c), n_nodes
+        r = np.arange(len(c))
+        self.on_a = contacts.a[c] == card
+        self.on_b = on_b = contacts.b[c] == card
+        self.ra, self.node = r[self.on_a], contacts.node[c[self.on_a]]
+        self.rb, cb = r[on_b], c[on_b]
+        self.w = contacts.weight[cb][:, None]
+        self.j = contacts.segment[cb]
+
+    def matrix(self, direction: Array, scale: float = 1.0) -> Array:
+        """The (R, 2N) matrix of the rows along ``direction`` (R, 2), times ``scale``."""
+        out = np.zeros((self.n_rows, self.n_nodes, 2))
+        out[self.ra, self.node] += scale * direction[self.on_a]
+        # one (row, node) pair per row and side: plain indexing adds without collisions
+        d_b, w = direction[self.on_b], self.w
+        out[self.rb, self.j] -= scale * (1.0 - w) * d_b
+        out[self.rb, self.j + 1] -= scale * w * d_b
+        return out.reshape(self.n_rows, 2 * self.n_nodes)
 
 
 def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Array]) -> Array:
@@ -357,10 +372,15 @@ def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Arra
     c = rows.contact
     xa = np.zeros((len(c), 2))
     xb = np.zeros((len(c), 2))
-    for k, x in fields_by_card.items():
-        on_a = contacts.a[c] == k
+    a, b = contacts.a[c], contacts.b[c]
+    # only the cards the rows name (the fields of a whole pile may be given)
+    for k in set(a.tolist()).union(b.tolist()):
+        x = fields_by_card.get(k)
+        if x is None:
+            continue
+        on_a = a == k
         xa[on_a] = x[contacts.node[c[on_a]]]
-        on_b = contacts.b[c] == k
+        on_b = b == k
         cb = c[on_b]
         t = contacts.weight[cb][:, None]
         j = contacts.segment[cb]
@@ -408,19 +428,10 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     rows = make_rows(contacts, friction)
     n_rows = len(rows.contact)
     cards = sorted(problems)
-    # each card's own rows only (a pile of cards has many rows, each on two cards): the
-    # row matrices, back-substitutions and Schur blocks stay the size of one card's rows
-    A, D, own, mine = {}, {}, {}, {}
     fixed = fixed or {}
     q0 = {**fixed, **{k: problems[k].state.positions for k in cards}}
     qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
-    for k in cards:
-        p = problems[k]
-        n = p.system.beam.n_nodes
-        own[k] = np.flatnonzero((contacts.a[rows.contact] == k) | (contacts.b[rows.contact] == k))
-        mine[k] = rows.take(own[k])
-        A[k] = _row_matrix(contacts, mine[k], mine[k].e, k, n, p.stencil.beta_end)
-        D[k] = _row_matrix(contacts, mine[k], mine[k].d, k, n)
+    mats = {k: _CardRows(problems[k], contacts, rows, k) for k in cards}
     h = problems[cards[0]].dt
     # row values: thickness along n, the start's relative position along tau (stick)
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
@@ -429,24 +440,28 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
     # the contact compliance, in the rows' velocity units: gap error = compliance * lambda
     # the moving side's scheme (a's, or b's where a is at rest)
-    mover = np.where(np.isin(contacts.a, cards), contacts.a, contacts.b)[rows.contact]
-    beta_a = np.array([problems[k].stencil.beta_end for k in mover]) if n_rows else np.zeros(0)
-    soft = compliance / (beta_a * h)
+    last_card = max(int(contacts.a.max(initial=0)), int(contacts.b.max(initial=0)), cards[-1])
+    beta_of = np.zeros(last_card + 1)
+    moving = np.zeros(last_card + 1, bool)
+    for k in cards:
+        beta_of[k], moving[k] = problems[k].stencil.beta_end, True
+    mover = np.where(moving[contacts.a], contacts.a, contacts.b)[rows.contact]
+    soft = compliance / (beta_of[mover] * h)
     lam = np.zeros(n_rows)
     c_idx = rows.contact
     lam[~rows.tangential] = np.maximum(contacts.force_n, 0.0)
     lam[rows.tangential] = contacts.force_t[c_idx[rows.tangential]]
     tol: dict[int, float] = {}
     for k in start:
-        problems[k].extra = (D[k].T @ lam[own[k]]).reshape(-1, 2)
+        problems[k].extra = mats[k].force(lam)
         tol[k] = problems[k].cold_tolerance()
     last: dict[int, float] = {}
     for it in range(max_iterations + 1):
-        lin = {}
+        lin, ratio = {}, {}
         done = True
         for k in cards:
             p = problems[k]
-            p.extra = (D[k].T @ lam[own[k]]).reshape(-1, 2)
+            p.extra = mats[k].force(lam)
             r, ab = p.linearise(x[k])
             norm = float(np.abs(r * p.scale).max())
             if not np.isfinite(norm):
@@ -455,11 +470,11 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
                 tol[k] = p.tolerance(norm)
             done &= norm <= tol[k]
             lin[k] = (r, ab)
+            ratio[k] = norm / tol[k]
         g = soft * lam - c
         for k in cards:
-            g[own[k]] += A[k] @ x[k]
+            g[mats[k].own] += mats[k].A @ x[k]
         v_scale = max(float(np.max(np.abs(x[k]))) for k in cards)
-        ratio = {k: float(np.abs(lin[k][0] * problems[k].scale).max()) / tol[k] for k in cards}
         # within 100 tol and no longer falling: the round-off floor (see newton.STAGNATION)
         stalled = it >= 2 and all(ratio[k] <= 100.0 and ratio[k] > newton.STAGNATION * last[k]
                                   for k in cards)
@@ -472,32 +487,65 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         rhs = -g.copy()
         sol = {}
         for k in cards:
-            p = problems[k]
-            r, ab = lin[k]
-            cols = _project_columns(p, p.gh * D[k].T)
-            _, _, s, info = _GBSV(HALF_BANDWIDTH, HALF_BANDWIDTH, ab,
-                                  np.column_stack([-r, cols]), overwrite_ab=1)
-            if info != 0 or not np.all(np.isfinite(s)):
+            m = mats[k]
+            s = m.back_substitute(*lin[k])
+            if s is None:
                 return None
             sol[k] = s
-            H[np.ix_(own[k], own[k])] += A[k] @ s[:, 1:]
-            rhs[own[k]] -= A[k] @ s[:, 0]
-        diag = np.abs(np.diag(H))
-        H[np.diag_indices(n_rows)] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
+            H[m.block] += m.A @ s[:, 1:]
+            rhs[m.own] -= m.A @ s[:, 0]
+        diag = np.abs(H.diagonal())
+        H.flat[::n_rows + 1] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
         dlam = np.linalg.solve(H, rhs) if n_rows else rhs
         for k in cards:
-            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam[own[k]]
+            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam[mats[k].own]
         lam = lam + dlam
     dn = np.where(rows.tangential[:, None], 0.0, contacts.normal[c_idx] if n_rows else rows.d)
     normal, tangential = {}, {}
     for k in cards:
-        n = problems[k].system.beam.n_nodes
-        on = own[k]
-        full = (D[k].T @ lam[on]).reshape(-1, 2)
-        nf = (_row_matrix(contacts, mine[k], dn[on], k, n).T @ lam[on]).reshape(-1, 2)
+        m = mats[k]
+        on = m.own
+        full = m.force(lam)
+        nf = (m.pattern.matrix(dn[on]).T @ lam[on]).reshape(-1, 2)
         normal[k], tangential[k] = nf, full - nf
         problems[k].extra = full
     return JointSolution(x, lam, normal, tangential, it)
+
+
+class _CardRows:
+    """One card's part of a joint solve (:func:`joint_solve`): its own rows ``own`` (a
+    pile of cards has many rows, each on two cards: the row matrices, back-substitutions
+    and Schur blocks stay the size of one card's rows), the row matrix ``A`` on its
+    end-of-step velocities, the force directions ``D`` and the right-hand sides
+    gh S D^T of its multipliers, all fixed over the Newton iterations."""
+
+    def __init__(self, p: StepProblem, contacts: CardContacts, rows: Rows, k: int) -> None:
+        n = p.system.beam.n_nodes
+        self.own = own = np.flatnonzero((contacts.a[rows.contact] == k)
+                                        | (contacts.b[rows.contact] == k))
+        mine = rows.take(own)
+        self.pattern = _RowPattern(contacts, mine, k, n)
+        self.A = self.pattern.matrix(mine.e, p.stencil.beta_end)
+        self.D = self.pattern.matrix(mine.d)
+        self.block = np.ix_(own, own)
+        # [-r | gh S D^T] in LAPACK's column order: column 0 is set at each iteration
+        self._rhs = np.zeros((2 * n, len(own) + 1), order="F")
+        self._rhs[:, 1:] = _project_columns(p, p.gh * self.D.T)
+
+    def force(self, lam: Array) -> Array:
+        """The contact force (N, 2), N, of the multipliers ``lam`` (all rows) on the card."""
+        return (self.D.T @ lam[self.own]).reshape(-1, 2)
+
+    def back_substitute(self, r: Array, ab: Array) -> Array | None:
+        """J^-1 [-r | gh S D^T] (2N, 1 + R_k) from the banded Jacobian ``ab`` (gbsv
+        storage, overwritten) and the residual ``r``; None where the LU fails."""
+        b = self._rhs.copy(order="F")
+        b[:, 0] = -r
+        _, _, s, info = _GBSV(HALF_BANDWIDTH, HALF_BANDWIDTH, ab, b, overwrite_ab=1,
+                              overwrite_b=1)
+        if info != 0 or not np.all(np.isfinite(s)):
+            return None
+        return s
 
 
 def card_forces(contacts: CardContacts, friction: float, card: int, n_nodes: int,

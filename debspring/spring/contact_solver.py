@@ -87,6 +87,20 @@ class MassModificationContact:
         self.flying, self.settling = flying, settling
         self.mu = world.scene.deck.card_friction
         self.h_c = world.contact_thickness
+        self._systems: dict[int, tuple] = {}
+
+    def system(self, c: CardState, friction: dict) -> System:
+        """The System of card ``c`` for a pass: the world's forces on it (its hand and
+        damping), then the ``friction`` forces of its obstacles. Without friction it is
+        the card's last one while its hand and damping stay (forces are stateless)."""
+        hit = self._systems.get(c.index)
+        if hit is None or hit[0] is not c.hand or hit[1] != c.damping:
+            forces = self.world.forces(c.hand, c.damping)
+            hit = (c.hand, c.damping, forces, System(self.world.beam, forces))
+            self._systems[c.index] = hit
+        if not friction:
+            return hit[3]
+        return System(self.world.beam, hit[2] + list(friction.values()))
 
     def scheme(self, c: CardState) -> Scheme:
         """Out of the hand, a card touching the floor or another card settles its plastic
@@ -171,8 +185,7 @@ class _Passes:
         for k in dirty:
             c = self.cards[k]
             cons, de_n, scheme, friction = self.info[k]
-            w = self.s.world
-            self.systems[k] = System(w.beam, w.forces(c.hand, c.damping) + list(friction.values()))
+            self.systems[k] = self.s.system(c, friction)
             start = State(c.state.t, self.q0[k], self.v_reset[k], c.state.previous)
             problems[k] = scheme.integrator.problem(self.systems[k], start, self.dt, cons)
         self._solve_components(problems)
