@@ -27,7 +27,7 @@ from .budget import Books
 from .contact_solver import ContactSolver, StepOutcome, box_pairs
 from .deck import CardState, Deck, touching
 from .sleeping import Sleeping
-from .world import World, boxes_meet
+from .world import World, boxes, boxes_meet, near
 
 Array = NDArray[np.float64]
 
@@ -92,18 +92,17 @@ class ClusterStep:
         that could not join it (stepped already, or at another time: the cluster is in a
         halved sub-step). They are still partners of infinite mass for the step, as
         sleeping cards are: seen, so that neither cluster passes through the other."""
-        cards = self.deck.cards
-        mine = [cards[k] for k in members]
-        out: dict[int, Array] = {}
-        for o in cards:
-            if o.index in members or not o.moving:
-                continue
-            for c in mine:
-                reach = 2.0 * self.h_c + 2.0 * dt * (o.top_speed() + c.top_speed())
-                if boxes_meet(o.state.positions, c.state.positions, reach):
-                    out[o.index] = o.state.positions
-                    break
-        return out
+        others = [o for o in self.deck.cards if o.moving and o.index not in members]
+        if not others:
+            return {}
+        lo, hi = boxes([o.state.positions for o in others])
+        speed = np.array([o.top_speed() for o in others])
+        hit = np.zeros(len(others), bool)
+        for k in members:
+            c = self.deck.cards[k]
+            hit |= near(lo, hi, c.state.positions,
+                        2.0 * self.h_c + 2.0 * dt * (speed + c.top_speed()))
+        return {others[i].index: others[i].state.positions for i in np.flatnonzero(hit).tolist()}
 
     def _unstepped_near(self, woke: set[int], members: set[int], t0: float, dt: float) -> set[int]:
         """Moving cards of other clusters, not yet stepped from ``t0`` (s), that the cards
