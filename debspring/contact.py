@@ -462,9 +462,10 @@ class NodeContacts:
         return self.mode != FREE
 
     def copy(self) -> "NodeContacts":
-        return NodeContacts(*(np.array(getattr(self, f)) for f in (
-            "mode", "normal", "target", "speed", "normal_force", "surface_velocity",
-            "segment", "weight", "slip")))
+        return NodeContacts(self.mode.copy(), self.normal.copy(), self.target.copy(),
+                            self.speed.copy(), self.normal_force.copy(),
+                            self.surface_velocity.copy(), self.segment.copy(),
+                            self.weight.copy(), self.slip.copy())
 
 
 def tangent_of(normal: Array) -> Array:

@@ -125,18 +125,24 @@ class CardContacts:
         return len(self.a)
 
     def take(self, mask) -> CardContacts:
-        """The contacts where ``mask`` (bool or index array) selects."""
-        return CardContacts(*(np.array(getattr(self, f.name)[mask]) for f in fields(self)))
+        """The contacts where ``mask`` (bool or index array) selects (copies)."""
+        mask = np.asarray(mask)
+        d = self.__dict__
+        return CardContacts(*[d[name][mask] for name in _CONTACT_FIELDS])
 
     def join(self, other: CardContacts) -> CardContacts:
         """These contacts followed by ``other``."""
-        return CardContacts(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)])
-                              for f in fields(self)))
+        d, e = self.__dict__, other.__dict__
+        return CardContacts(*[np.concatenate([d[name], e[name]]) for name in _CONTACT_FIELDS])
 
     def involving(self, cards) -> NDArray[np.bool_]:
         """Contacts whose both cards are in ``cards``."""
         c = np.asarray(sorted(cards))
         return np.isin(self.a, c) & np.isin(self.b, c)
+
+
+#: The fields of CardContacts, in order (dataclasses.fields costs more than a take).
+_CONTACT_FIELDS = tuple(f.name for f in fields(CardContacts))
 
 
 def _left_normals(chain: Array, segment: Index) -> Array:
@@ -288,6 +294,9 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     idx = np.flatnonzero(near)
     if not idx.size:
         return CardContacts.empty()
+    # none deep enough to join, covered or not: the covering tests are not needed
+    if not np.any(gap[idx] < max(-COVERED_DEPTH, -tolerance)):
+        return CardContacts.empty()
     covered = _covered(a, b, j, len(near), existing)
     j, t, side, normal, gap = j[idx], t[idx], side[idx], normal[idx], gap[idx]
     # a covered node joins only where it pokes through between the covering nodes, a
@@ -368,23 +377,22 @@ class _RowPattern:
 
 def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Array]) -> Array:
     """e_r . (x_a[i] - (1 - t) x_b[j] - t x_b[j + 1]) of a per-node field x of each card
-    (by deck index), one value per row (R,)."""
+    (by deck index), one value per row (R,); a card without a field counts as x = 0."""
     c = rows.contact
-    xa = np.zeros((len(c), 2))
-    xb = np.zeros((len(c), 2))
     a, b = contacts.a[c], contacts.b[c]
-    # only the cards the rows name (the fields of a whole pile may be given)
-    for k in set(a.tolist()).union(b.tolist()):
-        x = fields_by_card.get(k)
-        if x is None:
-            continue
-        on_a = a == k
-        xa[on_a] = x[contacts.node[c[on_a]]]
-        on_b = b == k
-        cb = c[on_b]
-        t = contacts.weight[cb][:, None]
-        j = contacts.segment[cb]
-        xb[on_b] = (1.0 - t) * x[j] + t * x[j + 1]
+    # the fields of the cards the rows name, end to end, and where each card starts there
+    named = [k for k in set(a.tolist()).union(b.tolist()) if k in fields_by_card]
+    at = np.full(max(int(a.max(initial=0)), int(b.max(initial=0))) + 1, -1)
+    chunks, n = [], 0
+    for k in named:
+        at[k], n = n, n + len(fields_by_card[k])
+        chunks.append(fields_by_card[k])
+    x = np.concatenate(chunks + [np.zeros((2, 2))])     # two zero rows for absent cards
+    t = contacts.weight[c][:, None]
+    ia = np.where(at[a] >= 0, at[a] + contacts.node[c], n)
+    jb = np.where(at[b] >= 0, at[b] + contacts.segment[c], n)
+    xa = x[ia]
+    xb = (1.0 - t) * x[jb] + t * x[jb + 1]
     return np.einsum("ra,ra->r", rows.e, xa - xb)
 
 
@@ -527,7 +535,8 @@ class _CardRows:
         self.pattern = _RowPattern(contacts, mine, k, n)
         self.A = self.pattern.matrix(mine.e, p.stencil.beta_end)
         self.D = self.pattern.matrix(mine.d)
-        self.block = np.ix_(own, own)
+        # the card's block of the Schur matrix (the whole of it where every row is its own)
+        self.block = slice(None) if len(own) == len(rows.contact) else np.ix_(own, own)
         # [-r | gh S D^T] in LAPACK's column order: column 0 is set at each iteration
         self._rhs = np.zeros((2 * n, len(own) + 1), order="F")
         self._rhs[:, 1:] = _project_columns(p, p.gh * self.D.T)
@@ -611,7 +620,7 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
             Ak = _row_matrix(contacts, sub.take(own), sub.e[own], k, n)
             WDt = np.einsum("nab,nbr->nar", weights[k], Ak.T.reshape(n, 2, -1)).reshape(2 * n, -1)
             mats[k] = (own, WDt)
-            H[np.ix_(own, own)] += Ak @ WDt
+            H[slice(None) if len(own) == len(H) else np.ix_(own, own)] += Ak @ WDt
         diag = np.diag(H).copy()
         if np.any(diag <= 1e-12 * diag.max(initial=0.0)):
             # neither side can move along this row (the hand or the ground holds both)
@@ -645,7 +654,7 @@ def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array,
     # the passes end. ``let_go`` keeps (a, node, b) of those that left over the step.
     tensile = contacts.force_n < 0.0
     leave = tensile & ~contacts.fresh
-    if let_go is not None:
+    if let_go is not None and np.any(contacts.fresh & tensile):
         keys = list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
         once = np.array([f and t and key not in let_go
                          for f, t, key in zip(contacts.fresh.tolist(), tensile.tolist(), keys)], bool)

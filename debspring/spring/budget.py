@@ -31,6 +31,9 @@ from ..contact import tangent_of
 
 Array = NDArray[np.float64]
 
+#: Configurations whose elastic energy the books remember (a cluster's cards, start and end).
+RECENT = 16
+
 
 @dataclass(frozen=True)
 class Scheme:
@@ -69,13 +72,28 @@ class Books:
         self.world = world
         self.beam = world.beam
         self.model = world.scene.model
+        self._recent: list[tuple[Array, Array, float]] = []
+
+    def _elastic(self, q: Array) -> float:
+        """The beam's elastic energy at ``q`` (N, 2), J, remembered for the last few
+        configurations (a step's end is booked by ``curvature_term`` and ``energies``,
+        and is the next step's start)."""
+        for known, copy, energy in self._recent:
+            if known is q and np.array_equal(copy, q):
+                return energy
+        terms = self.beam.elements(q, False)     # the energy alone, without its gradient
+        return self._remember(q, float(terms.stretch_energy.sum()) + float(terms.bend_energy.sum()))
+
+    def _remember(self, q: Array, energy: float) -> float:
+        self._recent = [(q, q.copy(), energy)] + self._recent[:RECENT - 1]
+        return energy
 
     def energies(self, budget: Budget, state: State) -> None:
         """Refresh the state energies of ``budget`` (J) from ``state``."""
         m = self.beam.masses
         sc = self.world.scene
         budget.kinetic = 0.5 * float(np.einsum("n,na,na->", m, state.velocities, state.velocities))
-        budget.elastic = self.beam.energy(state.positions)
+        budget.elastic = self._elastic(state.positions)
         budget.gravitational = sc.flight.gravity * float(
             m @ (state.positions[:, 1] - sc.flight.ground_height))
 
@@ -84,9 +102,9 @@ class Books:
         loss that the elastic energy's curvature along the step makes. Non-negative where U
         is convex along the step; a card turning far in one step (a hard landing) makes
         it negative, and the step is then too long."""
-        grad = self.beam.evaluate(q1, False).gradient
-        du = self.beam.energy(q1) - self.beam.energy(q0)
-        return float(grad @ (q1 - q0).ravel()) - du
+        at_end = self.beam.evaluate(q1, False)
+        du = self._remember(q1, at_end.energy) - self._elastic(q0)
+        return float(at_end.gradient @ (q1 - q0).ravel()) - du
 
     def account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
                 reaction: Array, dt: float, scheme: Scheme, hand_forces=(),
@@ -127,6 +145,8 @@ class Books:
         held = np.zeros(len(v), bool)
         for key, st in trial.contacts.states.items():
             act = st.active
+            if not act.any():        # no work, no node held
+                continue
             held |= act
             n = st.normal
             t = tangent_of(n)

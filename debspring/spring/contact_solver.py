@@ -60,8 +60,12 @@ def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
     if len(others) < 2:
         return []
     q = [positions[k] for k in others]
-    lo = np.array([p.min(axis=0) for p in q])
-    hi = np.array([p.max(axis=0) for p in q])
+    if len({len(p) for p in q}) == 1:        # cards of one node count: one reduction
+        stack = np.array(q)
+        lo, hi = stack.min(axis=1), stack.max(axis=1)
+    else:
+        lo = np.array([p.min(axis=0) for p in q])
+        hi = np.array([p.max(axis=0) for p in q])
     meet = np.all((lo[:, None] <= hi[None, :] + margin) & (lo[None, :] <= hi[:, None] + margin),
                   axis=2)
     meet[len(moving):] = False                       # pairs start with a moving card
