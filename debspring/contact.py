@@ -859,18 +859,26 @@ class CoulombFriction:
     surface_velocity: Array
     start: Array | None = None
 
-    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array):
-        from .forces import NodeForce
+    def __post_init__(self) -> None:
+        # the projectors and the Jacobian do not depend on the state: built once, shared
+        # read-only by every evaluation (a cache, not fields)
         n = self.normal
         p = np.eye(2) - n[:, :, None] * n[:, None, :]
-        factor = 1.0
+        factor = 1.0 if self.start is None else 2.0
+        jacobian = -factor * self.coefficient[:, None, None] * p
+        p.setflags(write=False)
+        jacobian.setflags(write=False)
+        object.__setattr__(self, "_projector", p)
+        object.__setattr__(self, "_jacobian", jacobian)
+
+    def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array):
+        from .forces import NodeForce
         v = velocities
         if self.start is not None:
             v = 2.0 * velocities - self.start
-            factor = 2.0
-        vt = np.einsum("nab,nb->na", p, v - self.surface_velocity)
+        vt = np.einsum("nab,nb->na", self._projector, v - self.surface_velocity)
         force = -self.coefficient[:, None] * vt
-        return NodeForce(force, None, -factor * self.coefficient[:, None, None] * p)
+        return NodeForce(force, None, self._jacobian)
 
 
 @dataclass(frozen=True)

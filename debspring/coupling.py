@@ -378,7 +378,12 @@ class _RowPattern:
 def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Array]) -> Array:
     """e_r . (x_a[i] - (1 - t) x_b[j] - t x_b[j + 1]) of a per-node field x of each card
     (by deck index), one value per row (R,); a card without a field counts as x = 0."""
-    c = rows.contact
+    return np.einsum("ra,ra->r", rows.e, _difference(contacts, rows.contact, fields_by_card))
+
+
+def _difference(contacts: CardContacts, c: Index, fields_by_card: dict[int, Array]) -> Array:
+    """x_a[i] - (1 - t) x_b[j] - t x_b[j + 1] (R, 2) of the contacts ``c`` (see
+    :func:`_relative`)."""
     a, b = contacts.a[c], contacts.b[c]
     # the fields of the cards the rows name, end to end, and where each card starts there
     named = [k for k in set(a.tolist()).union(b.tolist()) if k in fields_by_card]
@@ -393,7 +398,7 @@ def _relative(contacts: CardContacts, rows: Rows, fields_by_card: dict[int, Arra
     jb = np.where(at[b] >= 0, at[b] + contacts.segment[c], n)
     xa = x[ia]
     xb = (1.0 - t) * x[jb] + t * x[jb + 1]
-    return np.einsum("ra,ra->r", rows.e, xa - xb)
+    return xa - xb
 
 
 @dataclass
@@ -606,28 +611,36 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
     active = np.ones(len(rows.contact), bool)
     cards = sorted(velocities)
     velocities = {**velocities, **{k: np.zeros_like(positions[k]) for k in fixed}}
+    # what every pass below reads, once: the relative velocity of each row's points, and
+    # each card's own rows (a pile has many rows, each on two cards) with their matrix
+    approach = np.einsum("ra,ra->r", rows.e, _difference(contacts, rows.contact, velocities))
+    ca, cb = contacts.a[rows.contact], contacts.b[rows.contact]
+    full = {}
+    for k in cards:
+        own = np.flatnonzero((ca == k) | (cb == k))
+        full[k] = (own, _row_matrix(contacts, rows.take(own), rows.e[own], k, len(velocities[k])))
     for _ in range(4):
-        sub = rows.take(active)
-        if not len(sub.contact):
+        idx = np.flatnonzero(active)
+        if not idx.size:
             return out
+        at = np.full(len(active), -1)
+        at[idx] = np.arange(len(idx))       # where each active row sits among them
         mats = {}
-        H = np.zeros((len(sub.contact),) * 2)
-        ca, cb = contacts.a[sub.contact], contacts.b[sub.contact]
+        H = np.zeros((len(idx),) * 2)
         for k in cards:
-            # the card's own rows only: a pile has many rows, each on two cards
-            own = np.flatnonzero((ca == k) | (cb == k))
+            rows_k, A_k = full[k]
+            mine = active[rows_k]
+            own, Ak = at[rows_k[mine]], A_k[mine]
             n = len(velocities[k])
-            Ak = _row_matrix(contacts, sub.take(own), sub.e[own], k, n)
             WDt = np.einsum("nab,nbr->nar", weights[k], Ak.T.reshape(n, 2, -1)).reshape(2 * n, -1)
             mats[k] = (own, WDt)
             H[slice(None) if len(own) == len(H) else np.ix_(own, own)] += Ak @ WDt
         diag = np.diag(H).copy()
         if np.any(diag <= 1e-12 * diag.max(initial=0.0)):
             # neither side can move along this row (the hand or the ground holds both)
-            idx = np.flatnonzero(active)
             active[idx[diag <= 1e-12 * diag.max(initial=0.0)]] = False
             continue
-        rhs = target[active] - _relative(contacts, sub, velocities)
+        rhs = target[active] - approach[active]
         H[np.diag_indices(len(rhs))] += COMPLIANCE * float(diag.max())
         p = np.linalg.solve(H, rhs)
         if np.all(p >= 0.0):
@@ -635,9 +648,8 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
                 own, WDt = mats[k]
                 out[k] = velocities[k] + (WDt @ p[own]).reshape(-1, 2)
             if impulse is not None:
-                impulse[sub.contact] = p
+                impulse[rows.contact[idx]] = p
             return out
-        idx = np.flatnonzero(active)
         active[idx[p < 0.0]] = False
     return out
 
@@ -681,10 +693,8 @@ def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> t
     if not m:
         return np.zeros(0), np.zeros(0)
     n = contacts.normal
-    rows_n = Rows(np.arange(m), np.zeros(m, bool), n, n)
-    tau = tangent_of(n)
-    rows_t = Rows(np.arange(m), np.zeros(m, bool), tau, tau)
-    return _relative(contacts, rows_n, velocities), _relative(contacts, rows_t, velocities)
+    dv = _difference(contacts, np.arange(m), velocities)
+    return np.einsum("ra,ra->r", n, dv), np.einsum("ra,ra->r", tangent_of(n), dv)
 
 
 def crossing(p: Array, q: Array) -> bool:

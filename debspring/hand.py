@@ -93,6 +93,11 @@ class PDHand:
         a = np.asarray(self.axis, float)
         if a.shape != (2,) or not np.isclose(np.linalg.norm(a), 1.0):
             raise ValueError(f"axis must be a unit 2-vector, got {self.axis!r}")
+        # the arrays every evaluation uses, once (a cache, not fields: eq and hash ignore it)
+        axis = np.asarray(self.axis)
+        object.__setattr__(self, "_axis", axis)
+        object.__setattr__(self, "_top", np.asarray(self.top))
+        object.__setattr__(self, "_aa", np.outer(axis, axis))
 
     @property
     def controlled(self) -> bool:
@@ -101,11 +106,11 @@ class PDHand:
 
     def distance(self, positions: Array) -> float:
         """End-to-end distance d = (q_top - q_bottom) . a, m."""
-        return float((np.asarray(self.top) - positions[self.node]) @ np.asarray(self.axis))
+        return float((self._top - positions[self.node]) @ self._axis)
 
     def push(self, positions: Array, velocities: Array) -> float:
         """The axial push F (N) at a state; positive toward the fingers."""
-        a = np.asarray(self.axis)
+        a = self._axis
         d = self.distance(positions)
         d_rate = -float(velocities[self.node] @ a)
         return self.feed_forward + self.kp * (d - self.target) + self.kd * d_rate
@@ -120,11 +125,11 @@ class PDHand:
     def evaluate(self, t: float, positions: Array, velocities: Array, masses: Array) -> NodeForce:
         """Force on the bottom node (N) with its Jacobian blocks (N/m, N s/m)."""
         n = len(positions)
-        a = np.asarray(self.axis)
+        a = self._axis
         s = self.ramp(t)
         force = np.zeros((n, 2))
         force[self.node] = s * self.push(positions, velocities) * a
-        aa = np.outer(a, a)
+        aa = self._aa
         dq = np.zeros((n, 2, 2))
         dv = np.zeros((n, 2, 2))
         dq[self.node] = -s * self.kp * aa   # d grows as the bottom node moves along -a

@@ -76,7 +76,8 @@ class StepProblem:
         self.held = held = constraints.constrained_nodes
         self.s_held = constraints.projector[held]
         v_hat = st.v_pred.copy()
-        v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
+        if len(held):
+            v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
         v_hat += constraints.constrained_velocity
         self.v_hat = v_hat
         # Coulomb friction C R on sliding nodes, R = m (v1 - v_pred) / gh - f their reaction:

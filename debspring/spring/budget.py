@@ -71,6 +71,7 @@ class Books:
     def __init__(self, world) -> None:
         self.world = world
         self.beam = world.beam
+        self.masses = world.beam.masses        # a property that computes them: once
         self.model = world.scene.model
         self._recent: list[tuple[Array, Array, float]] = []
 
@@ -90,7 +91,7 @@ class Books:
 
     def energies(self, budget: Budget, state: State) -> None:
         """Refresh the state energies of ``budget`` (J) from ``state``."""
-        m = self.beam.masses
+        m = self.masses
         sc = self.world.scene
         budget.kinetic = 0.5 * float(np.einsum("n,na,na->", m, state.velocities, state.velocities))
         budget.elastic = self._elastic(state.positions)

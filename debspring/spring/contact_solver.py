@@ -91,6 +91,7 @@ class MassModificationContact:
         self.flying, self.settling = flying, settling
         self.mu = world.scene.deck.card_friction
         self.h_c = world.contact_thickness
+        self.masses = world.beam.masses        # a property that computes them: once
         self._systems: dict[int, tuple] = {}
 
     def system(self, c: CardState, friction: dict) -> System:
@@ -133,7 +134,7 @@ class _Passes:
     def __init__(self, solver: MassModificationContact, moving: list[CardState], dt: float,
                  links: coupling.CardContacts, fixed: dict[int, Array]) -> None:
         self.s, self.dt, self.links, self.fixed = solver, dt, links, fixed
-        self.masses = solver.world.beam.masses
+        self.masses = solver.masses
         self.cards = {c.index: c for c in moving}
         self.q0 = {**fixed, **{k: c.state.positions for k, c in self.cards.items()}}
         self.still_v = {k: np.zeros_like(p) for k, p in fixed.items()}
