@@ -700,13 +700,15 @@ class ContactSet:
             self.begin_step()
         for key, obs in obstacles.items():
             st = self.state(key)
-            was_joined = self._joined.setdefault(key, np.zeros(self.n_nodes, bool))
+            was_joined = _memory(self._joined, key, self.n_nodes, bool)
             act = st.active
             if act.any():
                 leave = self._leave(key, st, obs, act, was_joined, parts, v_mean, counts)
                 left += int(leave.sum())
                 free = np.flatnonzero(~st.active & ~leave)
             else:                    # nothing held, nothing to leave
+                if obs.clear_of(q1, self.join_tolerance):
+                    continue         # and nothing to join
                 free = np.arange(self.n_nodes)
             # join: a free node whose end-of-step position penetrates
             if free.size and not obs.clear_of(q1[free], self.join_tolerance):
@@ -736,7 +738,7 @@ class ContactSet:
         # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
         # a node that joined in this step and is pulled (its neighbours stopped it short
         # of the surface) leaves once; if it penetrates again it stays for the step
-        let_go = self._let_go.setdefault(key, np.zeros(self.n_nodes, bool))
+        let_go = _memory(self._let_go, key, self.n_nodes, bool)
         leave = act & (rn < 0.0) & (~was_joined | ~let_go)
         let_go |= leave & was_joined
         keep = act & ~leave
@@ -771,7 +773,7 @@ class ContactSet:
         (see :meth:`constraints`) it is lagged by one pass, and the passes go on until it
         settles."""
         mu = obs.friction
-        switches = self._switches.setdefault(key, np.zeros(self.n_nodes, np.int64))
+        switches = _memory(self._switches, key, self.n_nodes, np.int64)
         may = keep & (switches < MAX_SWITCHES)
         limit = mu * np.maximum(rn, 0.0) * (1.0 + CONE_TOLERANCE)
         to_slip = may & (st.mode == STICK) & (np.abs(rt) > limit)
@@ -809,6 +811,15 @@ class ContactSet:
         st.normal_force[idx] = 0.0
         vt = np.einsum("ma,ma->m", v0[idx] - vs, tangent_of(n))
         st.speed[idx] = np.sqrt(vt * vt + self.stick_speed**2)
+
+
+def _memory(book: dict, key: str, n: int, dtype) -> NDArray:
+    """``book[key]``, made zeros (n,) of ``dtype`` on first use (the per-step iteration
+    memory of :class:`ContactSet`)."""
+    out = book.get(key)
+    if out is None:
+        out = book[key] = np.zeros(n, dtype)
+    return out
 
 
 def impact_reset(v0: Array, contacts: ContactSet, masses: Array,

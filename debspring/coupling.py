@@ -584,10 +584,13 @@ def card_forces(contacts: CardContacts, friction: float, card: int, n_nodes: int
 def store_forces(contacts: CardContacts, friction: float, lam: Array) -> None:
     """Keep the multipliers of a solve on the contacts (normal, and tangential of the
     sticking ones)."""
-    rows = make_rows(contacts, friction)
-    contacts.force_n[:] = lam[~rows.tangential]
+    # the rows of make_rows: a normal row per contact, then a tangential row per sticking
+    # contact (with friction), in contact order
+    m = len(contacts)
+    contacts.force_n[:] = lam[:m]
     contacts.force_t[:] = 0.0
-    contacts.force_t[rows.contact[rows.tangential]] = lam[rows.tangential]
+    if friction > 0.0:
+        contacts.force_t[np.flatnonzero(contacts.stick)] = lam[m:]
 
 
 def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
@@ -703,7 +706,17 @@ def crossing(p: Array, q: Array) -> bool:
     orientation tests differ on both; de Berg et al. 2008, "Computational Geometry",
     sec. 2.1). Node-to-segment contact sees nodes only: two segments that pass through
     each other between their nodes within one step leave every node outside the other
-    card, and the rows that later meet the crossed faces contradict each other."""
+    card, and the rows that later meet the crossed faces contradict each other.
+    Compiled by :func:`debspring.kernels.crossing` where numba is available; the NumPy
+    form (:func:`_crossing_numpy`) is the reference."""
+    compiled = kernels.crossing(p, q)
+    if compiled is not None:
+        return compiled
+    return _crossing_numpy(p, q)
+
+
+def _crossing_numpy(p: Array, q: Array) -> bool:
+    """NumPy reference of :func:`crossing`."""
     a0, a1 = p[:-1, None, :], p[1:, None, :]
     b0, b1 = q[None, :-1, :], q[None, 1:, :]
 

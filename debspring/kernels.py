@@ -354,6 +354,23 @@ def _closest_loop(points, chain, dist, point, segment, param):
         dist[m] = np.sqrt(best)
 
 
+def _crossing_loop(p, q):
+    # the orientation tests of coupling.crossing, the same products segment pair by
+    # segment pair, to the first proper crossing
+    for i in range(p.shape[0] - 1):
+        a0x, a0y, a1x, a1y = p[i, 0], p[i, 1], p[i + 1, 0], p[i + 1, 1]
+        eax, eay = a1x - a0x, a1y - a0y
+        for j in range(q.shape[0] - 1):
+            b0x, b0y, b1x, b1y = q[j, 0], q[j, 1], q[j + 1, 0], q[j + 1, 1]
+            s = (eax * (b0y - a0y) - eay * (b0x - a0x)) * (eax * (b1y - a0y) - eay * (b1x - a0x))
+            if s < 0.0:
+                ebx, eby = b1x - b0x, b1y - b0y
+                t = (ebx * (a0y - b0y) - eby * (a0x - b0x)) * (ebx * (a1y - b0y) - eby * (a1x - b0x))
+                if t < 0.0:
+                    return True
+    return False
+
+
 if COMPILED:
     # the helper first: the loops resolve it as a compiled function
     _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
@@ -368,6 +385,7 @@ if COMPILED:
     _drag_loop = numba.njit(cache=True)(_drag_loop)
     _candidates_loop = numba.njit(cache=True)(_candidates_loop)
     _bend_dashpot_loop = numba.njit(cache=True)(_bend_dashpot_loop)
+    _crossing_loop = numba.njit(cache=True)(_crossing_loop)
 
 
 def stretch(edges, rest_lengths, EA, hessian=True):
@@ -510,3 +528,13 @@ def quadratic_drag(velocities, coefficients):
     force, dv = np.empty((n, 2)), np.empty((n, 2, 2))
     _drag_loop(np.ascontiguousarray(velocities, dtype=float), coefficients, force, dv)
     return force, dv
+
+
+def crossing(p, q):
+    """:func:`debspring.coupling.crossing` compiled: whether the node chains ``p`` and
+    ``q`` (N, 2) in m cross; None where numba is absent (the NumPy form builds every pair
+    of segments, ~40 us a pair of cards, at every accepted step of touching cards)."""
+    if not COMPILED:
+        return None
+    return bool(_crossing_loop(np.ascontiguousarray(p, dtype=float),
+                               np.ascontiguousarray(q, dtype=float)))

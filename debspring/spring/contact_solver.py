@@ -149,7 +149,7 @@ class _Passes:
             cs.begin_step()
             self.sets[k] = cs
         self.info, self.starts, self.v_reset, self.systems, self.steps = {}, {}, {}, {}, {}
-        self.used, self.v_eval = {}, {}
+        self.used, self.v_eval, self.impulses, self.schemes = {}, {}, {}, {}
         self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         self.warm: dict[int, Array] = {}
         self.let_go: set = set()
@@ -176,7 +176,8 @@ class _Passes:
             v_start, de_n = impact_reset(c.state.velocities, cs, self.masses, self.obs[k])
             self.starts[k] = v_start
             weights[k] = cons.weights(self.masses)
-            scheme = self.s.scheme(c)
+            # the card's contacts and the deck's links are the step's start ones: one scheme
+            scheme = self.schemes.get(k) or self.schemes.setdefault(k, self.s.scheme(c))
             friction = cs.friction(self.obs[k], v_start if scheme.midpoint else None)
             self.info[k] = (cons, de_n, scheme, friction)
         own = self.links.take(touching(self.links, dirty)) if len(self.links) else self.links
@@ -204,6 +205,7 @@ class _Passes:
             cons, de_n, scheme, friction = self.info[k]
             s1 = self.steps[k].state
             impulse = self.masses[:, None] * (self.starts[k] - self.cards[k].state.velocities) / self.dt
+            self.impulses[k] = impulse
             v_mean = 0.5 * (self.v_reset[k] + s1.velocities) if scheme.midpoint else s1.velocities
             self.v_eval[k] = v_mean
             self.used[k] = self.sets[k].copy()
@@ -236,7 +238,7 @@ class _Passes:
         ff = {key: f.evaluate(t, q, v, self.masses).force for key, f in friction.items()}
         zero = np.zeros_like(q)
         extra = (self.joint["normal"].get(k, zero), self.joint["tangential"].get(k, zero))
-        impulse = self.masses[:, None] * (self.starts[k] - c.state.velocities) / self.dt
+        impulse = self.impulses[k]       # of the card's last pass, from its start velocities
         # the books use the contacts the step was solved with; the next step starts from
         # the updated ones
         tr = Trial(s1, self.used[k], self.steps[k].reaction, self.v_reset[k], de_n, friction, ff,
