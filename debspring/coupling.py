@@ -387,7 +387,8 @@ def _difference(contacts: CardContacts, c: Index, fields_by_card: dict[int, Arra
     a, b = contacts.a[c], contacts.b[c]
     # the fields of the cards the rows name, end to end, and where each card starts there
     named = [k for k in set(a.tolist()).union(b.tolist()) if k in fields_by_card]
-    at = np.full(max(int(a.max(initial=0)), int(b.max(initial=0))) + 1, -1)
+    at = np.empty(max(int(a.max(initial=0)), int(b.max(initial=0))) + 1, np.int64)
+    at.fill(-1)
     chunks, n = [], 0
     for k in named:
         at[k], n = n, n + len(fields_by_card[k])
@@ -487,12 +488,12 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
         g = soft * lam - c
         for k in cards:
             g[mats[k].own] += mats[k].A @ x[k]
-        v_scale = max(float(np.max(np.abs(x[k]))) for k in cards)
+        v_scale = max(float(np.abs(x[k]).max()) for k in cards)
         # within 100 tol and no longer falling: the round-off floor (see newton.STAGNATION)
         stalled = it >= 2 and all(ratio[k] <= 100.0 and ratio[k] > newton.STAGNATION * last[k]
                                   for k in cards)
         last = ratio
-        if (done or stalled) and float(np.max(np.abs(g), initial=0.0)) <= 1e-9 * max(v_scale, 1e-6):
+        if (done or stalled) and float(np.abs(g).max(initial=0.0)) <= 1e-9 * max(v_scale, 1e-6):
             break
         if it == max_iterations:
             return None
@@ -557,7 +558,7 @@ class _CardRows:
         b[:, 0] = -r
         _, _, s, info = _GBSV(HALF_BANDWIDTH, HALF_BANDWIDTH, ab, b, overwrite_ab=1,
                               overwrite_b=1)
-        if info != 0 or not np.all(np.isfinite(s)):
+        if info != 0 or not np.isfinite(s).all():
             return None
         return s
 
@@ -638,15 +639,17 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
             WDt = np.einsum("nab,nbr->nar", weights[k], Ak.T.reshape(n, 2, -1)).reshape(2 * n, -1)
             mats[k] = (own, WDt)
             H[slice(None) if len(own) == len(H) else np.ix_(own, own)] += Ak @ WDt
-        diag = np.diag(H).copy()
-        if np.any(diag <= 1e-12 * diag.max(initial=0.0)):
+        diag = H.diagonal().copy()
+        biggest = float(diag.max())
+        stuck = diag <= 1e-12 * max(biggest, 0.0)
+        if stuck.any():
             # neither side can move along this row (the hand or the ground holds both)
-            active[idx[diag <= 1e-12 * diag.max(initial=0.0)]] = False
+            active[idx[stuck]] = False
             continue
         rhs = target[active] - approach[active]
-        H[np.diag_indices(len(rhs))] += COMPLIANCE * float(diag.max())
+        H.flat[::len(rhs) + 1] += COMPLIANCE * biggest
         p = np.linalg.solve(H, rhs)
-        if np.all(p >= 0.0):
+        if (p >= 0.0).all():
             for k in cards:
                 own, WDt = mats[k]
                 out[k] = velocities[k] + (WDt @ p[own]).reshape(-1, 2)

@@ -113,7 +113,7 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
         if norm <= tol:
             return NewtonResult(x, it - 1, norm, True)
         dx = linear_solve(jac, -r, options.linear_solver)
-        if not np.all(np.isfinite(dx)):
+        if not np.isfinite(dx).all():
             if not (options.line_search and stalled):
                 return NewtonResult(x, it, float("nan"), False)
             # the watchdog's full steps ran into a singular Jacobian: back to the best point

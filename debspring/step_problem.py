@@ -99,7 +99,7 @@ class StepProblem:
         # the NumPy path's forces; with the compiled path built by forces() if ever asked
         self._elastic_at = None if compiled is not None else \
             elastic_forces(system.beam, state, st, dt)
-        v_scale = float(np.max(np.abs(v_hat)))
+        v_scale = float(np.abs(v_hat).max())
         floor = round_off_floor(system, self.gh)
         self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
         self.step_tol = 1e3 * EPS * (v_scale + floor)

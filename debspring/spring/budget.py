@@ -167,7 +167,7 @@ class Books:
         """The work (J) of the card-card forces of a step on each card they acted on: of
         the normal forces, of friction, and of the plastic reset of its start velocity."""
         start = {c.index: c.state for c in moving}
-        pool = [k for k, tr in trials.items() if np.any(tr.extra[0]) or np.any(tr.extra[1])
+        pool = [k for k, tr in trials.items() if tr.extra[0].any() or tr.extra[1].any()
                 or tr.card_reset != 0.0]
         work = {}
         for k in pool:
