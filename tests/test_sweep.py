@@ -148,15 +148,9 @@ def test_rerun_skips_the_points_done(grid_sweep):
     assert again.ran == 0 and again.skipped == 4 and again.rows == first.rows
 
 
-#: The stopped sweep's grid: twelve points, GRID's four among them. Its points take about
-#: 0.4 s each on two workers, so a grid of GRID's four could end before Ctrl-C reached it
-#: (seen on an idle machine: exit code 0, every point done).
-LONG_GRID = [GRID[0], "card.youngs_modulus=4e9,5e9,6e9,7e9,8e9,9e9"]
-
-
 def test_resume_after_a_stop(grid_sweep, tmp_path):
     """The command line stopped by Ctrl-C after its first point; the same sweep then runs
-    only the rest, and GRID's points in its table equal the uninterrupted sweep's."""
+    only the rest, and its table equals the uninterrupted sweep's."""
     _, reference = grid_sweep
     out = tmp_path / "stopped"
     scene = tmp_path / "quick-short.toml"
@@ -164,10 +158,14 @@ def test_resume_after_a_stop(grid_sweep, tmp_path):
                      'last_stack = "none"\n[flight]\nmax_time = 0.05\n'
                      '[output]\nrender = false\nprogress = false\n')
     assert scene_hash(load_scene(scene)) == scene_hash(QUICK)
-    args = [sys.executable, "-m", "debspring.cli", "sweep", str(scene), "--vary", LONG_GRID[0],
-            "--vary", LONG_GRID[1], "--out", str(out), "--workers", "2", "--no-progress"]
+    args = [sys.executable, "-m", "debspring.cli", "sweep", str(scene), "--vary", GRID[0],
+            "--vary", GRID[1], "--out", str(out), "--workers", "2", "--no-progress"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    proc = subprocess.Popen(args, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C as at a terminal: a test run started in the background of a non-interactive
+    # shell (``bash .ci/run &``) ignores SIGINT, and so would the sweep it starts (seen:
+    # exit code 0, every point done); the child gets SIGINT's default disposition back
+    proc = subprocess.Popen(args, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while not list((out / "points").glob("*.json")) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -175,16 +173,11 @@ def test_resume_after_a_stop(grid_sweep, tmp_path):
     _, err = proc.communicate(timeout=60)
     done = len(list((out / "points").glob("*.json")))
     assert proc.returncode == 130 and "stopped" in err, err
-    assert 1 <= done < 12
-    resumed = sweep(QUICK, LONG_GRID, out, workers=2, charts=False, progress=False)
-    assert resumed.skipped == done and resumed.ran == 12 - done
-
-    def speeds(rows):
-        return {(r["hand.end_to_end_ratio"], r["card.youngs_modulus"]): r["card1.ejection_speed"]
-                for r in rows}
-
-    mine = speeds(resumed.rows)
-    assert {k: mine[k] for k in speeds(reference.rows)} == speeds(reference.rows)
+    assert 1 <= done < 4
+    resumed = sweep(QUICK, GRID, out, workers=2, charts=False, progress=False)
+    assert resumed.skipped == done and resumed.ran == 4 - done
+    assert [r["card1.ejection_speed"] for r in resumed.rows] == \
+        [r["card1.ejection_speed"] for r in reference.rows]
 
 
 # ----------------------------------------------------------------- faults
