@@ -16,9 +16,10 @@ import sys
 import time
 
 
-def replay(path: str, steps: int = 1, out=sys.stdout) -> list[dict]:
-    """Replay ``steps`` world steps from the snapshot at ``path``; print and return one
-    record per cluster step (depth, dt s, members, outcome, wall s)."""
+def replay(path: str, steps: int = 1, out=sys.stdout) -> tuple[list[dict], object]:
+    """Replay ``steps`` world steps from the snapshot at ``path``; print one line per
+    cluster step and return their records (depth, dt s, members, outcome, wall s) and the
+    deck where the replay ends."""
     with open(path, "rb") as f:
         scheduler, events = pickle.load(f)
     deck = scheduler.deck
@@ -48,7 +49,7 @@ def replay(path: str, steps: int = 1, out=sys.stdout) -> list[dict]:
         events.update(deck.time)
         print(f"world step {t0:.5f} -> {deck.time:.5f} s: {time.perf_counter() - tic:.3f} s wall, "
               f"{sum(c.moving for c in deck.cards)} cards awake", file=out)
-    return log
+    return log, deck
 
 
 def main(argv: list[str] | None = None) -> int:
