@@ -1,8 +1,9 @@
 """One accepted step of a cluster of moving cards, and the checks that accept it.
 
-A step is taken by the contact solver. The sleeping cards it runs into, or loads more than
-their support holds, wake, join the cluster, and the step is taken again. It is then
-accepted, or halved (a ConvergenceError the scheduler catches) where
+A step is taken by the contact solver, with the sleeping cards in reach (and any moving
+card of another cluster in reach) as still partners. The sleeping cards it runs into, or
+loads more than their support holds, wake, join the cluster, and the step is taken again.
+It is then accepted, or halved (a ConvergenceError the scheduler catches) where
 
 * its active sets did not reach consistency within the solver's passes;
 * the mid-lines of two cards end crossed and did not at its start (a segment passed
