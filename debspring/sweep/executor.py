@@ -188,11 +188,16 @@ class Executor:
 
 
 def _local_cluster(workers: int, allowed_failures: int | None):
-    """A LocalCluster of ``workers`` one-thread processes with BLAS pinned to one thread."""
+    """A LocalCluster of ``workers`` one-thread processes with BLAS pinned to one thread,
+    each given one task at a time: with dask's default worker saturation (1.1) a worker
+    may hold a second task queued behind its running one, and a worker that dies then
+    takes that task down with it (seen: an invalid point of the sweep's failure test
+    marked 'worker-died' beside the point that killed its worker)."""
     import dask
     from distributed import LocalCluster
     settings: dict[str, Any] = {"distributed.nanny.pre-spawn-environ": dict(
-        dask.config.get("distributed.nanny.pre-spawn-environ", {}), **PINNED_ENV)}
+        dask.config.get("distributed.nanny.pre-spawn-environ", {}), **PINNED_ENV),
+        "distributed.scheduler.worker-saturation": 1.0}
     if allowed_failures is not None:
         settings["distributed.scheduler.allowed-failures"] = allowed_failures
     with dask.config.set(settings):
