@@ -15,7 +15,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -184,34 +183,45 @@ def test_resume_after_a_stop(grid_sweep, tmp_path):
 
 def test_worker_killed_mid_task_loses_nothing(grid_sweep, tmp_path):
     """A worker process killed (SIGKILL) while it runs a point: dask gives the point to
-    another worker and the table is complete, equal to the sweep no worker died in."""
+    another worker and the table is complete, equal to the sweep no worker died in.
+
+    The sweep runs as the command line against this process's cluster: a second dask
+    client in the process that watches the workers could bind distributed's events to the
+    other client's event loop (seen once in a fresh-clone CI run: "is bound to a different
+    event loop")."""
     from distributed import Client, LocalCluster
     _, reference = grid_sweep
     out = tmp_path / "killed"
+    scene = tmp_path / "quick-short.toml"
+    scene.write_text('name = "quick"\n[model]\nn_nodes = 15\n[deck]\nn_cards = 1\n'
+                     'last_stack = "none"\n[flight]\nmax_time = 0.05\n'
+                     '[output]\nrender = false\nprogress = false\n')
+    assert scene_hash(load_scene(scene)) == scene_hash(QUICK)
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         pids = client.run(os.getpid)
+        args = [sys.executable, "-m", "debspring.cli", "sweep", str(scene), "--vary", GRID[0],
+                "--vary", GRID[1], "--out", str(out), "--scheduler", cluster.scheduler_address,
+                "--no-progress"]
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+        proc = subprocess.Popen(args, cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         killed: list[tuple[int, tuple]] = []
-
-        def kill_one_busy_worker():
-            deadline = time.monotonic() + 60
-            while not list((out / "points").glob("*.json")) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            while time.monotonic() < deadline:
-                busy = {a: ks for a, ks in client.processing().items() if ks and a in pids}
-                if busy:
-                    address, keys = next(iter(busy.items()))
-                    os.kill(pids[address], signal.SIGKILL)
-                    killed.append((pids[address], tuple(keys)))
-                    return
-                time.sleep(0.02)
-        killer = threading.Thread(target=kill_one_busy_worker)
-        killer.start()
-        result = sweep(QUICK, GRID, out, scheduler=cluster.scheduler_address, charts=False,
-                       progress=False)
-        killer.join()
+        deadline = time.monotonic() + 60
+        while not list((out / "points").glob("*.json")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        while time.monotonic() < deadline and not killed:
+            busy = {a: ks for a, ks in client.processing().items() if ks and a in pids}
+            if busy:
+                address, keys = next(iter(busy.items()))
+                os.kill(pids[address], signal.SIGKILL)
+                killed.append((pids[address], tuple(keys)))
+            time.sleep(0.02)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
         assert killed and killed[0][1], "no worker was killed mid-task"
         assert killed[0][0] not in client.run(os.getpid).values()
+    result = sweep(QUICK, GRID, out, charts=False, progress=False)   # the table, run nothing
+    assert result.ran == 0
     assert [r["status"] for r in result.rows] == ["ok"] * 4
     assert [r["card1.ejection_speed"] for r in result.rows] == \
         [r["card1.ejection_speed"] for r in reference.rows]
