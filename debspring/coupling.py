@@ -497,33 +497,57 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
             break
         if it == max_iterations:
             return None
-        H = np.zeros((n_rows, n_rows))
-        rhs = -g.copy()
-        sol = {}
-        for k in cards:
-            m = mats[k]
-            s = m.back_substitute(*lin[k])
-            if s is None:
-                return None
-            sol[k] = s
-            H[m.block] += m.A @ s[:, 1:]
-            rhs[m.own] -= m.A @ s[:, 0]
-        diag = np.abs(H.diagonal())
-        H.flat[::n_rows + 1] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
-        dlam = np.linalg.solve(H, rhs) if n_rows else rhs
-        for k in cards:
-            x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam[mats[k].own]
+        dlam = _newton_step(mats, cards, lin, g, soft, x)
+        if dlam is None:
+            return None
         lam = lam + dlam
-    dn = np.where(rows.tangential[:, None], 0.0, contacts.normal[c_idx] if n_rows else rows.d)
-    normal, tangential = {}, {}
+    normal, tangential = _split_forces(problems, mats, contacts, rows, lam)
+    return JointSolution(x, lam, normal, tangential, it)
+
+
+def _newton_step(mats: dict, cards: list[int], lin: dict, g: Array, soft: Array,
+                 x: dict[int, Array]) -> Array | None:
+    """One joint Newton step: each card's velocity update by back-substitution through
+    its band Jacobian, the multipliers' from their Schur complement H = sum_k A_k J_k^-1
+    gh P_k D_k^T + soft (Wriggers 2006, sec. 6.3), regularised by COMPLIANCE of its largest
+    diagonal entry. Updates ``x`` in place; returns the multipliers' update, or None where
+    a card's Jacobian is singular."""
+    n_rows = len(g)
+    H = np.zeros((n_rows, n_rows))
+    rhs = -g.copy()
+    sol = {}
     for k in cards:
         m = mats[k]
+        s = m.back_substitute(*lin[k])
+        if s is None:
+            return None
+        sol[k] = s
+        H[m.block] += m.A @ s[:, 1:]
+        rhs[m.own] -= m.A @ s[:, 0]
+    diag = np.abs(H.diagonal())
+    H.flat[::n_rows + 1] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
+    dlam = np.linalg.solve(H, rhs) if n_rows else rhs
+    for k in cards:
+        x[k] = x[k] + sol[k][:, 0] + sol[k][:, 1:] @ dlam[mats[k].own]
+    return dlam
+
+
+def _split_forces(problems: dict[int, StepProblem], mats: dict, contacts: CardContacts,
+                  rows: Rows, lam: Array) -> tuple[dict[int, Array], dict[int, Array]]:
+    """The contact force (N, 2), N, of the multipliers ``lam`` on each card, split into
+    its normal and tangential parts; each card's problem keeps the whole as its extra
+    force."""
+    n_rows = len(rows.contact)
+    dn = np.where(rows.tangential[:, None], 0.0,
+                  contacts.normal[rows.contact] if n_rows else rows.d)
+    normal, tangential = {}, {}
+    for k, m in mats.items():
         on = m.own
         full = m.force(lam)
         nf = (m.pattern.matrix(dn[on]).T @ lam[on]).reshape(-1, 2)
         normal[k], tangential[k] = nf, full - nf
         problems[k].extra = full
-    return JointSolution(x, lam, normal, tangential, it)
+    return normal, tangential
 
 
 class _CardRows:
