@@ -231,6 +231,10 @@ def faulty_runner(scene, out):
     """A runner for the failure rows: by deck.spacing, a real run, a run whose solver gives
     up, or one that kills its worker process every time."""
     if scene.deck.spacing == 6e-4:
+        # die mid-run, not at once: a point that finished on this worker just before (the
+        # invalid one is refused in milliseconds) keeps its result in the worker's memory
+        # until the sweep fetches it, and dies with it otherwise (seen: 'worker-died')
+        time.sleep(0.5)
         os._exit(3)
     if scene.deck.spacing == 7e-4:
         raise ConvergenceError("Newton gave up (test)", time=0.1, dt=1e-4, residual=1.0)
