@@ -22,6 +22,7 @@ from ..errors import ConvergenceError
 from ..system import State, System
 from .budget import Scheme
 from .deck import FLIGHT, HELD, CardState, Deck, Trial, components, touching
+from .energy_guard import EnergyGuard
 from .obstacles import Obstacles
 from .world import World
 
@@ -49,7 +50,7 @@ class ContactSolver(Protocol):
     halved."""
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
-             fixed: dict[int, Array]) -> StepOutcome: ...
+             fixed: dict[int, Array], may_halve: bool = True) -> StepOutcome: ...
 
 
 def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
@@ -119,12 +120,14 @@ class MassModificationContact:
         return self.settling
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
-             fixed: dict[int, Array]) -> StepOutcome:
+             fixed: dict[int, Array], may_halve: bool = True) -> StepOutcome:
         """One step of the moving cards (``fixed``: cards asleep in reach, by deck index,
         their positions; still partners of infinite mass). A pass re-solves only the cards
         whose contacts changed in the pass before, with every card they touch, each warm
-        started from its last trial."""
-        run = _Passes(self, moving, dt, links, fixed)
+        started from its last trial. ``may_halve``: whether the step may still be halved,
+        so that a pass that gives the cards energy stops the passes
+        (:mod:`debspring.spring.energy_guard`)."""
+        run = _Passes(self, moving, dt, links, fixed, may_halve)
         return run.solve()
 
 
@@ -132,7 +135,8 @@ class _Passes:
     """The active-set passes of one step (state shared by the passes)."""
 
     def __init__(self, solver: MassModificationContact, moving: list[CardState], dt: float,
-                 links: coupling.CardContacts, fixed: dict[int, Array]) -> None:
+                 links: coupling.CardContacts, fixed: dict[int, Array],
+                 may_halve: bool = True) -> None:
         self.s, self.dt, self.links, self.fixed = solver, dt, links, fixed
         self.masses = solver.masses
         self.cards = {c.index: c for c in moving}
@@ -153,6 +157,12 @@ class _Passes:
         self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         self.warm: dict[int, Array] = {}
         self.let_go: set = set()
+        # cards pushed by a hand gain its work: their trials are not held to the bound
+        self.guard = None
+        if may_halve and all(c.hand is None for c in moving):
+            self.guard = EnergyGuard(solver.world.beam, solver.world.scene.flight.gravity,
+                                     {k: (c.state.positions, c.state.velocities)
+                                      for k, c in self.cards.items()})
 
     def solve(self) -> StepOutcome:
         dirty = set(self.cards)
@@ -162,10 +172,23 @@ class _Passes:
             if not changed:
                 resolved = True
                 break
+            self._check_energy(dirty)
             dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
                                   if changed & set(g)))
         trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}
         return StepOutcome(trials, self.systems, self.links, self.impact)
+
+    def _check_energy(self, dirty: set[int]) -> None:
+        """Stop the passes (ConvergenceError: the step is halved) at a trial that gives the
+        cards more energy than gravity and their elastic energy could."""
+        if self.guard is None:
+            return
+        made = self.guard.broken({k: (self.steps[k].state.positions, self.steps[k].state.velocities)
+                                  for k in dirty})
+        if made is not None:
+            c = next(iter(self.cards.values()))
+            raise ConvergenceError(f"an active-set pass gives the cards {made:.3g} J",
+                                   time=c.state.t, dt=self.dt, residual=made)
 
     def _pass(self, dirty: set[int]) -> set[int]:
         """Solve the ``dirty`` cards once; return the cards whose contacts changed."""

@@ -5,7 +5,8 @@ card of another cluster in reach) as still partners. The sleeping cards it runs 
 loads more than their support holds, wake, join the cluster, and the step is taken again.
 It is then accepted, or halved (a ConvergenceError the scheduler catches) where
 
-* its active sets did not reach consistency within the solver's passes;
+* its active sets did not reach consistency within the solver's passes, or a pass gave
+  the cards more energy than anything on them could (:mod:`.energy_guard`);
 * the mid-lines of two cards end crossed and did not at its start (a segment passed
   through the other card between its nodes, where no contact row could see it);
 * an implicit Euler step creates energy through the curvature of the elastic energy along
@@ -76,7 +77,7 @@ class ClusterStep:
                 links = links.take(links.involving(idx | set(fixed)) & touching(links, idx))
             links = coupling.refresh(links, q0, self.h_c)
             start_depth = coupling.depth(links, q0, self.h_c)
-            out = self.solver.step(moving, dt, links, fixed)
+            out = self.solver.step(moving, dt, links, fixed, depth < MAX_HALVINGS)
             woke = self.sleeping.wake_touched(out.trials) | \
                 self.sleeping.wake_loaded(out.links, out.impact, dt)
             if not woke:
