@@ -5,7 +5,7 @@ run once in this process, every world step timed.
 world step: time s, wall s, cards awake, asleep, landed), ``deck_cost.png`` (the step's
 wall time against time with the cards landed, and against the cards awake) and
 ``deck_cost.json`` (the run's figures: wall time, slept card-steps, unresolved steps,
-penetrations, energy closure, the fitted cost per awake card). With sleeping, a step costs
+penetrations, energy closure, the fitted cost per awake card, the halved steps by why). With sleeping, a step costs
 what its moving cards cost: flat in the cards landed, growing with the cards awake.
 
 ``--snapshot-window T0 T1`` also pickles the run's stepping machinery after every world
@@ -65,6 +65,7 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
         "min_dissipation_entry_J": min(min(c["energy"][k] for k in ("damping", "drag", "friction",
                                                                     "contact")) for c in s["cards"]),
         "step_cost_per_awake_card_s": float(fit[0]), "step_cost_base_s": float(fit[1]),
+        "halvings": dict(sorted(spring.stats.get("halvings", {}).items(), key=lambda kv: -kv[1])),
     }
     return {"figures": figures, "table": table}
 

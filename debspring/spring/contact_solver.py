@@ -11,7 +11,7 @@ both iterated to consistency within the step (Wriggers 2006, ch. 6).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,12 +45,21 @@ class StepOutcome:
     impact: dict[tuple[int, int], Array]
 
 
+#: Called where another pass follows with the end positions (N, 2), m, of the implicit
+#: Euler cards (deck index) that the pass re-solved, the card-card contacts and the impact
+#: loads on still cards (StepOutcome.impact); raises to stop the passes: ConvergenceError
+#: where the trial already fails a check that the passes do not change, or another
+#: exception of its own, which the caller handles.
+Watch = Callable[[dict[int, Array], coupling.CardContacts, dict], None]
+
+
 class ContactSolver(Protocol):
     """Steps moving cards with their contacts; raises ConvergenceError to have the step
     halved."""
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
-             fixed: dict[int, Array], may_halve: bool = True) -> StepOutcome: ...
+             fixed: dict[int, Array], may_halve: bool = True,
+             watch: Watch | None = None) -> StepOutcome: ...
 
 
 def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
@@ -120,14 +129,17 @@ class MassModificationContact:
         return self.settling
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
-             fixed: dict[int, Array], may_halve: bool = True) -> StepOutcome:
+             fixed: dict[int, Array], may_halve: bool = True,
+             watch: Watch | None = None) -> StepOutcome:
         """One step of the moving cards (``fixed``: cards asleep in reach, by deck index,
         their positions; still partners of infinite mass). A pass re-solves only the cards
         whose contacts changed in the pass before, with every card they touch, each warm
         started from its last trial. ``may_halve``: whether the step may still be halved,
         so that a pass that gives the cards energy stops the passes
-        (:mod:`debspring.spring.energy_guard`)."""
+        (:mod:`debspring.spring.energy_guard`); ``watch`` (:data:`Watch`) sees the trial
+        of every pass that another follows."""
         run = _Passes(self, moving, dt, links, fixed, may_halve)
+        run.watch = watch
         return run.solve()
 
 
@@ -157,6 +169,7 @@ class _Passes:
         self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         self.warm: dict[int, Array] = {}
         self.let_go: set = set()
+        self.watch: Watch | None = None
         # cards pushed by a hand gain its work: their trials are not held to the bound
         self.guard = None
         if may_halve and all(c.hand is None for c in moving):
@@ -173,6 +186,9 @@ class _Passes:
                 resolved = True
                 break
             self._check_energy(dirty)
+            if self.watch is not None:
+                self.watch({k: self.steps[k].state.positions for k in dirty
+                            if not self.schemes[k].midpoint}, self.links, self.impact)
             dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
                                   if changed & set(g)))
         trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}

@@ -20,6 +20,12 @@ from .step import MAX_HALVINGS, ClusterStep
 from .world import World, boxes_meet
 
 
+def _reason(exc: ConvergenceError) -> str:
+    """Why a step was halved, without its numbers: "card contacts make J of energy"."""
+    words = str(exc).split(" (time=")[0].split()
+    return " ".join(w for w in words if not any(ch.isdigit() for ch in w))
+
+
 class Scheduler:
     """Advances the world by steps.
 
@@ -96,9 +102,12 @@ class Scheduler:
     def _advance(self, members: set[int], dt: float, depth: int) -> None:
         try:
             self.stepper.take(members, dt, depth)
-        except ConvergenceError:
+        except ConvergenceError as exc:
             if depth >= MAX_HALVINGS:
                 raise
+            halvings = self.deck.stats.setdefault("halvings", {})
+            why = _reason(exc)
+            halvings[why] = halvings.get(why, 0) + 1
             for _ in range(2):
                 self._advance(members, 0.5 * dt, depth + 1)
                 for k in members:

@@ -77,7 +77,9 @@ class ClusterStep:
                 links = links.take(links.involving(idx | set(fixed)) & touching(links, idx))
             links = coupling.refresh(links, q0, self.h_c)
             start_depth = coupling.depth(links, q0, self.h_c)
-            out = self.solver.step(moving, dt, links, fixed, depth < MAX_HALVINGS)
+            last = depth >= MAX_HALVINGS
+            watch = None if last else self._watch(moving, dt)
+            out = self.solver.step(moving, dt, links, fixed, not last, watch)
             woke = self.sleeping.wake_touched(out.trials) | \
                 self.sleeping.wake_loaded(out.links, out.impact, dt)
             if not woke:
@@ -86,6 +88,23 @@ class ClusterStep:
         q1 = {**fixed, **{k: tr.state.positions for k, tr in out.trials.items()}}
         curvature, work = self._accept(moving, out, q0, q1, fixed, start_depth, dt, depth)
         self._commit(members, moving, out, curvature, work, dt)
+
+    def _watch(self, moving: list[CardState], dt: float):
+        """The implicit Euler energy check (IE_ENERGY_SLACK) on each pass's trial, for the
+        contact solver: the curvature term settles within 10 % by the second pass and
+        stays (measured on the 52-card deck), so a trial that fails it is halved at once,
+        not after all the passes (and after every restart of the step with a card it
+        woke: one step of the deck took 53 passes, five times to the end)."""
+        start = {c.index: c.state.positions for c in moving}
+        t = moving[0].state.t
+
+        def watch(ends: dict[int, Array], links: coupling.CardContacts, impact: dict) -> None:
+            for k, q1 in ends.items():
+                term = self.books.curvature_term(start[k], q1)
+                if term < -IE_ENERGY_SLACK:
+                    raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
+                                           time=t, dt=dt, residual=-term)
+        return watch
 
     def _outsiders_near(self, members: set[int], dt: float) -> dict[int, Array]:
         """Moving cards of other clusters that a member may reach in a step of ``dt`` (s),

@@ -1,0 +1,73 @@
+"""The contact solver's pass watch (debspring.spring.contact_solver.Watch) through the solver
+interface: it sees the trial of every pass that another pass follows, and what it raises
+stops the passes. A card dropped fast and tilted onto a sleeping card needs several passes
+(its nodes meet the card one after another)."""
+
+import numpy as np
+import pytest
+
+from debspring import coupling
+from debspring.constraints import Constraints
+from debspring.contact import ContactSet
+from debspring.spring import FLIGHT, REST, CardSpring, CardState, CardSummary, Deck
+from debspring import load_scene
+from debspring.system import State
+
+
+class _Stop(Exception):
+    pass
+
+
+def _drop():
+    scene = load_scene("default").replace(
+        deck={"n_cards": 1}, model={"n_nodes": 13}, flight={"air_density": 0.0},
+        output={"render": False, "progress": False})
+    sim = CardSpring(scene)
+    w = sim.world
+    h = w.contact_thickness
+    floor = w.scene.flight.ground_height + 0.5 * w.thickness
+    x = w.beam.arclength - 0.5 * w.card.length
+
+    def card(k, y, phase, v=(0.0, 0.0)):
+        q = np.column_stack([x, y])
+        c = CardState(k, w.beam, State(0.0, q, np.tile(v, (len(x), 1))), phase,
+                      Constraints(w.beam.n_nodes), None, 0.0, ContactSet(w.beam.n_nodes),
+                      CardSummary(k, "AS"), None)
+        c.landed = True
+        return c
+    below = card(1, np.full(len(x), floor), REST)
+    # tilted by 1 mm over the card, its low end 0.2 mm above the card below, at 1 m/s
+    falling = card(0, floor + h + 2e-4 + np.linspace(0.0, 1e-3, len(x)), FLIGHT, (0.0, -1.0))
+    deck = Deck([falling, below])
+    scheduler, _ = sim.engine(deck, {})
+    return scheduler.stepper.solver, falling, below
+
+
+def test_the_watch_sees_each_trial_that_another_pass_follows():
+    solver, falling, below = _drop()
+    seen = []
+
+    def watch(ends, links, impact):
+        seen.append((dict(ends), len(links)))
+
+    out = solver.step([falling], 1e-3, coupling.CardContacts.empty(),
+                      {1: below.state.positions}, True, watch)
+    assert len(seen) >= 1                               # more than one pass
+    # the card flew into the contact: it steps with the midpoint rule, so no implicit
+    # Euler ends; the contacts grow from none as its nodes meet the card below
+    assert all(not ends for ends, _ in seen)
+    assert seen[0][1] > 0 and len(out.links) > 0
+
+
+def test_what_the_watch_raises_stops_the_passes():
+    solver, falling, below = _drop()
+    calls = []
+
+    def watch(ends, links, impact):
+        calls.append(1)
+        raise _Stop
+
+    with pytest.raises(_Stop):
+        solver.step([falling], 1e-3, coupling.CardContacts.empty(),
+                    {1: below.state.positions}, True, watch)
+    assert len(calls) == 1
