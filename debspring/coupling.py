@@ -372,18 +372,27 @@ def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array,
                          for f, t, key in zip(contacts.fresh.tolist(), tensile.tolist(), keys)], bool)
         let_go.update(key for key, o in zip(keys, once.tolist()) if o)
         leave |= once
-    changed = leave.copy()
-    if friction > 0.0:
-        may = contacts.switches < 2
-        limit = friction * np.maximum(contacts.force_n, 0.0) * (1.0 + CONE_TOLERANCE)
-        to_slip = contacts.stick & (np.abs(contacts.force_t) > limit) & may & ~leave
-        contacts.slip[to_slip] = np.sign(contacts.force_t[to_slip])
-        to_stick = ~contacts.stick & (contacts.slip * rel_slip > 0.0) & may & ~leave
-        contacts.stick[to_slip] = False
-        contacts.stick[to_stick] = True
-        contacts.switches[to_slip | to_stick] += 1
-        changed |= to_slip | to_stick
+    changed = leave | switch_friction(contacts, friction, rel_slip, ~leave)
     return contacts.take(~leave), changed
+
+
+def switch_friction(contacts: CardContacts, friction: float, rel_slip: Array,
+                    may: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
+    """Coulomb's rules on the ``contacts`` (where ``may``), in place: sticks that need more
+    than mu lambda_n slip, slips whose friction would drive the slip (relative tangential
+    velocity ``rel_slip`` (m,), m/s) stick, at most two switches a contact a step.
+    Returns which switched."""
+    if friction <= 0.0 or not len(contacts):
+        return np.zeros(len(contacts), bool)
+    may = (contacts.switches < 2) if may is None else may & (contacts.switches < 2)
+    limit = friction * np.maximum(contacts.force_n, 0.0) * (1.0 + CONE_TOLERANCE)
+    to_slip = contacts.stick & (np.abs(contacts.force_t) > limit) & may
+    contacts.slip[to_slip] = np.sign(contacts.force_t[to_slip])
+    to_stick = ~contacts.stick & (contacts.slip * rel_slip > 0.0) & may
+    contacts.stick[to_slip] = False
+    contacts.stick[to_stick] = True
+    contacts.switches[to_slip | to_stick] += 1
+    return to_slip | to_stick
 
 
 def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> tuple[Array, Array]:
