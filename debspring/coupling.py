@@ -119,6 +119,9 @@ class CardContacts:
 
 #: The fields of CardContacts, in order (dataclasses.fields costs more than a take).
 _CONTACT_FIELDS = tuple(f.name for f in fields(CardContacts))
+#: No contacts, what :func:`detect` finds for most pairs: one shared instance (zero-length
+#: arrays, nothing to change in them).
+_NONE = CardContacts.empty()
 
 
 def _left_normals(chain: Array, segment: Index) -> Array:
@@ -252,6 +255,25 @@ def _candidates_numpy(pts1: Array, q0a: Array, chain1: Array, chain0: Array, thi
     return near, j, t, side, normal, gap
 
 
+def may_detect(pairs: list[tuple[int, int]], q0: dict[int, Array], q1: dict[int, Array],
+               thickness: float, tolerance: float = JOIN_DEPTH) -> list[tuple[int, int]]:
+    """The ordered pairs (a, b) where :func:`detect` may find a new contact: a node of a
+    deeper than it lets join in b (the same test as its first, all pairs in one compiled
+    call; every pair where numba is absent or the cards differ in node count)."""
+    if len(pairs) < 2:
+        return pairs
+    cards = sorted({k for pair in pairs for k in pair})
+    if len({len(q1[k]) for k in cards}) != 1:
+        return pairs
+    at = {k: i for i, k in enumerate(cards)}
+    flags = kernels.deep_pairs(np.array([q1[k] for k in cards]), np.array([q0[k] for k in cards]),
+                               [at[a] for a, _ in pairs], [at[b] for _, b in pairs], thickness,
+                               max(-COVERED_DEPTH, -tolerance))
+    if flags is None:
+        return pairs
+    return [pair for pair, f in zip(pairs, flags.tolist()) if f]
+
+
 def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness: float,
            existing: CardContacts, tolerance: float = JOIN_DEPTH) -> CardContacts:
     """New contacts of the nodes of card a with card b: the nodes whose end-of-step
@@ -264,15 +286,17 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     if cand is None:
         cand = _candidates_numpy(q1[a], q0[a], q1[b], q0[b], thickness)
     near, j, t, side, normal, gap = cand
-    if not near.any():                 # most pairs of a pile: boxes meet, faces do not
-        return CardContacts.empty()
+    # no node deep enough to join, covered or not (gap is 0 where not near): most pairs of
+    # a pile, whose boxes meet and faces do not, end here, before the existing contacts
+    # are looked up (90 pairs a pass of a pile of twenty cards)
+    if not np.any(gap < max(-COVERED_DEPTH, -tolerance)):
+        return _NONE
     near[existing.node[(existing.a == a) & (existing.b == b)]] = False
     idx = np.flatnonzero(near)
     if not idx.size:
-        return CardContacts.empty()
-    # none deep enough to join, covered or not: the covering tests are not needed
+        return _NONE
     if not np.any(gap[idx] < max(-COVERED_DEPTH, -tolerance)):
-        return CardContacts.empty()
+        return _NONE
     covered = _covered(a, b, j, len(near), existing)
     j, t, side, normal, gap = j[idx], t[idx], side[idx], normal[idx], gap[idx]
     # a covered node joins only where it pokes through between the covering nodes, a
@@ -281,7 +305,7 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     hit = gap < np.where(held, -COVERED_DEPTH, -tolerance)
     m = int(hit.sum())
     if not m:
-        return CardContacts.empty()
+        return _NONE
     ones = np.ones(m, np.int64)
     return CardContacts(a * ones, idx[hit], b * ones, j[hit], t[hit], normal[hit], side[hit],
                         np.ones(m, bool), np.ones(m), np.zeros(m), np.zeros(m),

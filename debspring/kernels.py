@@ -315,6 +315,27 @@ def _candidates_loop(pts1, q0a, chain1, chain0, thickness, near, segment, weight
         gap[i] = rx * nx + ry * ny - thickness
 
 
+def _deep_pairs_loop(q1, q0, pair_a, pair_b, thickness, threshold, flags):
+    """For each pair p of cards (rows pair_a[p], pair_b[p] of the stacks q1, q0 (C, N, 2)):
+    whether a node of the first lies deeper than ``threshold`` (m, < 0) in the second, by
+    the gaps of :func:`_candidates_loop` (the same arithmetic, so the same answer as
+    :func:`debspring.coupling.detect`'s first test)."""
+    m = q1.shape[1]
+    near = np.zeros(m, np.bool_)
+    side, gap = np.zeros(m), np.zeros(m)
+    segment, weight, normal = np.empty(m, np.int64), np.empty(m), np.zeros((m, 2))
+    for p in range(pair_a.shape[0]):
+        a, b = pair_a[p], pair_b[p]
+        gap[:] = 0.0
+        _candidates_loop(q1[a], q0[a], q1[b], q0[b], thickness, near, segment, weight, side,
+                         normal, gap)
+        flags[p] = False
+        for i in range(m):
+            if gap[i] < threshold:
+                flags[p] = True
+                break
+
+
 def _drag_loop(v, c, force, dv):
     """Node-local quadratic drag and its velocity Jacobian; the formulas are at
     :class:`debspring.spring.QuadraticDrag`, whose NumPy form is the reference."""
@@ -384,6 +405,7 @@ if COMPILED:
     _closest_loop = numba.njit(cache=True)(_closest_loop)
     _drag_loop = numba.njit(cache=True)(_drag_loop)
     _candidates_loop = numba.njit(cache=True)(_candidates_loop)
+    _deep_pairs_loop = numba.njit(cache=True)(_deep_pairs_loop)
     _bend_dashpot_loop = numba.njit(cache=True)(_bend_dashpot_loop)
     _crossing_loop = numba.njit(cache=True)(_crossing_loop)
 
@@ -503,6 +525,21 @@ def contact_candidates(pts1, q0a, chain1, chain0, thickness):
     _candidates_loop(*(np.ascontiguousarray(x, dtype=float) for x in (pts1, q0a, chain1, chain0)),
                      float(thickness), near, segment, weight, side, normal, gap)
     return near, segment, weight, side, normal, gap
+
+
+def deep_pairs(q1, q0, pair_a, pair_b, thickness, threshold):
+    """Which pairs of cards (indices ``pair_a``, ``pair_b`` (P,) into the stacks ``q1``,
+    ``q0`` (C, N, 2) of end and start positions, m) have a node of the first deeper than
+    ``threshold`` (m, < 0) in the second (P,) bool: the pairs where
+    :func:`debspring.coupling.detect` can find a contact, all in one call; None where
+    numba is absent."""
+    if not COMPILED:
+        return None
+    flags = np.zeros(len(pair_a), np.bool_)
+    _deep_pairs_loop(np.ascontiguousarray(q1, dtype=float), np.ascontiguousarray(q0, dtype=float),
+                     np.asarray(pair_a, np.int64), np.asarray(pair_b, np.int64), float(thickness),
+                     float(threshold), flags)
+    return flags
 
 
 def closest_on_polyline(points, chain):

@@ -243,3 +243,33 @@ def test_refresh_takes_the_side_a_node_clear_of_the_face_is_on(remembered):
     assert refresh(links, q).side.tolist() == [remembered]
     q, links = _face_contact(remembered, 0.4 * THICK)
     assert refresh(links, q, THICK).side.tolist() == [remembered]
+
+
+def test_the_pairs_that_may_meet_are_those_with_a_node_deep_enough():
+    """coupling.may_detect (one compiled call over all pairs) keeps exactly the pairs that
+    have a node deeper than the join depth in the other card by the NumPy reference's gaps,
+    and detect finds new contacts only there: a pile of five cards, each lowered a little
+    into the one below at some nodes."""
+    from debspring import kernels
+    from debspring.coupling import COVERED_DEPTH, JOIN_DEPTH, _candidates_numpy, may_detect
+    if not kernels.COMPILED:
+        pytest.skip("compiled kernels disabled")
+    rng = np.random.default_rng(7)
+    x = np.linspace(0.0, 0.09, 25)
+    q0, q1 = {}, {}
+    for k in range(5):
+        q0[k] = np.stack([x + 0.01 * k, np.full_like(x, k * THICK)], axis=1)
+        # a node or two of every other card pushed 0-3 um into the card below
+        q1[k] = q0[k] + rng.normal(scale=2e-7, size=q0[k].shape)
+        if k % 2:
+            q1[k][rng.integers(0, 25, 2), 1] -= rng.uniform(0.0, 3e-6, 2)
+    pairs = [(a, b) for a in range(5) for b in range(5) if a != b]
+    kept = may_detect(pairs, q0, q1, THICK)
+    threshold = max(-COVERED_DEPTH, -JOIN_DEPTH)
+    expected = [(a, b) for a, b in pairs
+                if np.any(_candidates_numpy(q1[a], q0[a], q1[b], q0[b], THICK)[5] < threshold)]
+    assert kept == expected and 0 < len(kept) < len(pairs)
+    for a, b in pairs:
+        if (a, b) not in kept:
+            assert len(detect(a, b, q0, q1, THICK, CardContacts.empty())) == 0
+    assert any(len(detect(a, b, q0, q1, THICK, CardContacts.empty())) for a, b in kept)

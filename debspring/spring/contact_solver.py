@@ -259,9 +259,10 @@ class _Passes:
             self.links, moved = coupling.apply_rules(self.links, self.s.mu, slip, self.let_go)
             changed.update(before.a[moved].tolist() + before.b[moved].tolist())
         q1 = {**self.fixed, **{k: s.state.positions for k, s in self.steps.items()}}
-        for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed):
-            if a not in dirty and b not in dirty:
-                continue   # neither moved since the last pass: nothing new between them
+        # pairs neither of whose cards moved since the last pass have nothing new
+        pairs = [(a, b) for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed)
+                 if a in dirty or b in dirty]
+        for a, b in coupling.may_detect(pairs, self.q0, q1, self.s.h_c):
             new = coupling.detect(a, b, self.q0, q1, self.s.h_c, self.links)
             if len(new):
                 self.links = self.links.join(new)
