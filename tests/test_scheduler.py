@@ -88,3 +88,28 @@ def test_a_cluster_already_level_is_stepped_once():
     sched.advance(FLIGHT_DT)
     assert stepper.calls == [([0, 1], 0.0, pytest.approx(FLIGHT_DT))]
     assert cards[2].state.t == pytest.approx(FLIGHT_DT)      # a still card keeps the world's time
+
+
+def test_clusters_join_the_cards_whose_boxes_come_within_their_reach():
+    """Scheduler.clusters (every pair of boxes at once) against the pair-by-pair rule:
+    boxes within twice the contact thickness plus what both cards may cover in the step
+    (world.boxes_meet), and cards joined by a contact; twelve cards at random places and
+    speeds."""
+    from debspring.spring.deck import groups
+    from debspring.spring.world import boxes_meet
+    rng = np.random.default_rng(3)
+    cards = [_Card(k, 0.0, float(x)) for k, x in enumerate(rng.uniform(0.0, 0.4, 12))]
+    for c in cards:
+        c.state = State(0.0, c.state.positions + [0.0, rng.uniform(0.0, 3e-3)],
+                        c.state.velocities)
+        speed = float(rng.uniform(0.0, 3.0))
+        c.top_speed = lambda s=speed: s
+    sched, _ = _scheduler(cards, (0, 11), wakes=-1, wake_at=-1.0)
+    dt, h2 = FLIGHT_DT, 2.0 * 3e-4
+    pairs = [(0, 11)] + [(a.index, b.index) for i, a in enumerate(cards) for b in cards[i + 1:]
+                         if boxes_meet(a.state.positions, b.state.positions,
+                                       h2 + 2.0 * dt * a.top_speed() + 2.0 * dt * b.top_speed())]
+    expected = groups(list(range(12)), pairs)
+    got = sched.clusters(cards, dt)
+    assert sorted(map(sorted, got)) == sorted(map(sorted, expected))
+    assert 1 < len(got) < 12                       # some cards joined, not all

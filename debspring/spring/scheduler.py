@@ -12,12 +12,14 @@ first. Sleeping cards are in no cluster: they cost nothing.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..errors import ConvergenceError
 from ..system import State
 from .deck import HELD, RELEASE, CardState, Deck, groups
 from .sleeping import Sleeping
 from .step import MAX_HALVINGS, ClusterStep
-from .world import World, boxes_meet
+from .world import World, boxes
 
 
 def _reason(exc: ConvergenceError) -> str:
@@ -120,12 +122,15 @@ class Scheduler:
         (their contact thickness plus twice their top speed times dt)."""
         links = self.deck.links
         pairs = list(zip(links.a.tolist(), links.b.tolist()))
-        reach = {c.index: 2.0 * dt * c.top_speed() for c in moving}
-        h2 = 2.0 * self.world.contact_thickness
-        for x, c in enumerate(moving):
-            for o in moving[x + 1:]:
-                if boxes_meet(c.state.positions, o.state.positions,
-                              h2 + reach[c.index] + reach[o.index]):
-                    pairs.append((c.index, o.index))
+        if len(moving) > 1:
+            # every pair of boxes at once (boxes_meet's test, pair by pair in x-major order)
+            lo, hi = boxes([c.state.positions for c in moving])
+            reach = np.array([2.0 * dt * c.top_speed() for c in moving])
+            margin = (2.0 * self.world.contact_thickness + reach[:, None] + reach[None, :])[..., None]
+            meet = np.all(lo[:, None] <= hi[None, :] + margin, axis=2) & \
+                np.all(lo[None, :] <= hi[:, None] + margin, axis=2)
+            index = [c.index for c in moving]
+            rows, cols = np.nonzero(np.triu(meet, 1))
+            pairs += [(index[x], index[o]) for x, o in zip(rows.tolist(), cols.tolist())]
         return groups([c.index for c in moving], pairs)
 
