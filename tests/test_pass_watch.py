@@ -1,6 +1,6 @@
 """The contact solver's pass watch (debspring.spring.contact_solver.Watch) through the solver
 interface: it sees the trial of every pass that another pass follows, and what it raises
-stops the passes. A card dropped fast and tilted onto a sleeping card needs several passes
+stops the passes (the cluster step's implicit Euler check raises ConvergenceError). A card dropped fast and tilted onto a sleeping card needs several passes
 (its nodes meet the card one after another)."""
 
 import numpy as np
@@ -47,23 +47,23 @@ def test_the_watch_sees_each_trial_that_another_pass_follows():
     solver, falling, below = _drop()
     seen = []
 
-    def watch(ends, links, impact):
-        seen.append((dict(ends), len(links)))
+    def watch(ends):
+        seen.append(dict(ends))
 
     out = solver.step([falling], 1e-3, coupling.CardContacts.empty(),
                       {1: below.state.positions}, True, watch)
     assert len(seen) >= 1                               # more than one pass
     # the card flew into the contact: it steps with the midpoint rule, so no implicit
-    # Euler ends; the contacts grow from none as its nodes meet the card below
-    assert all(not ends for ends, _ in seen)
-    assert seen[0][1] > 0 and len(out.links) > 0
+    # Euler ends; it ends on the card below
+    assert all(not ends for ends in seen)
+    assert len(out.links) > 0
 
 
 def test_what_the_watch_raises_stops_the_passes():
     solver, falling, below = _drop()
     calls = []
 
-    def watch(ends, links, impact):
+    def watch(ends):
         calls.append(1)
         raise _Stop
 

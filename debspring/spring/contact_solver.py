@@ -46,11 +46,10 @@ class StepOutcome:
 
 
 #: Called where another pass follows with the end positions (N, 2), m, of the implicit
-#: Euler cards (deck index) that the pass re-solved, the card-card contacts and the impact
-#: loads on still cards (StepOutcome.impact); raises to stop the passes: ConvergenceError
-#: where the trial already fails a check that the passes do not change, or another
-#: exception of its own, which the caller handles.
-Watch = Callable[[dict[int, Array], coupling.CardContacts, dict], None]
+#: Euler cards (deck index) that the pass re-solved; raises ConvergenceError to stop the
+#: passes (the step is halved) where the trial already fails a check that the passes that
+#: follow do not change.
+Watch = Callable[[dict[int, Array]], None]
 
 
 class ContactSolver(Protocol):
@@ -188,7 +187,7 @@ class _Passes:
             self._check_energy(dirty)
             if self.watch is not None:
                 self.watch({k: self.steps[k].state.positions for k in dirty
-                            if not self.schemes[k].midpoint}, self.links, self.impact)
+                            if not self.schemes[k].midpoint})
             dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
                                   if changed & set(g)))
         trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}

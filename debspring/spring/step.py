@@ -98,7 +98,7 @@ class ClusterStep:
         start = {c.index: c.state.positions for c in moving}
         t = moving[0].state.t
 
-        def watch(ends: dict[int, Array], links: coupling.CardContacts, impact: dict) -> None:
+        def watch(ends: dict[int, Array]) -> None:
             for k, q1 in ends.items():
                 term = self.books.curvature_term(start[k], q1)
                 if term < -IE_ENERGY_SLACK:
