@@ -19,10 +19,10 @@ b's on a's, are needed (either card's interior nodes and corners can meet the ot
 face), and where two faces lie flat on each other they repeat one another; where faces
 fold around each other they nearly contradict. Exact rows make the Schur system singular
 there and the multipliers run to 1e6 N; with c they share the load. A node whose part of
-the other card's face is already held by its own nodes ("covered", :func:`_covered`)
-gets a row only once it pokes through by more than COVERED_DEPTH: otherwise the rows of
-the two passes, each linearised on its own trial, fight with multipliers of opposite
-sign and put energy into a pile of cards.
+the other card's face is already held by its own nodes ("covered",
+:func:`debspring.coupling._covered`) gets a row only once it pokes through by more than
+``coupling.COVERED_DEPTH``: otherwise the rows of the two passes, each linearised on its
+own trial, fight with multipliers of opposite sign and put energy into a pile of cards.
 """
 
 from __future__ import annotations

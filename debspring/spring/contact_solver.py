@@ -137,9 +137,7 @@ class MassModificationContact:
         so that a pass that gives the cards energy stops the passes
         (:mod:`debspring.spring.energy_guard`); ``watch`` (:data:`Watch`) sees the trial
         of every pass that another follows."""
-        run = _Passes(self, moving, dt, links, fixed, may_halve)
-        run.watch = watch
-        return run.solve()
+        return _Passes(self, moving, dt, links, fixed, may_halve, watch).solve()
 
 
 class _Passes:
@@ -147,8 +145,9 @@ class _Passes:
 
     def __init__(self, solver: MassModificationContact, moving: list[CardState], dt: float,
                  links: coupling.CardContacts, fixed: dict[int, Array],
-                 may_halve: bool = True) -> None:
+                 may_halve: bool = True, watch: Watch | None = None) -> None:
         self.s, self.dt, self.links, self.fixed = solver, dt, links, fixed
+        self.watch = watch
         self.masses = solver.masses
         self.cards = {c.index: c for c in moving}
         self.q0 = {**fixed, **{k: c.state.positions for k, c in self.cards.items()}}
@@ -168,7 +167,6 @@ class _Passes:
         self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         self.warm: dict[int, Array] = {}
         self.let_go: set = set()
-        self.watch: Watch | None = None
         # cards pushed by a hand gain its work: their trials are not held to the bound
         self.guard = None
         if may_halve and all(c.hand is None for c in moving):
