@@ -41,12 +41,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
-from .contact import CONE_TOLERANCE, closest_on_polyline, tangent_of
+from . import contact_kernels
+from .contact import CONE_TOLERANCE, tangent_of
 # the rows and the joint solve, where the callers of this module have always found them
 from .contact_rows import (COMPLIANCE, Rows, _difference, _relative, _row_matrix,  # noqa: F401
                            card_forces, make_rows, store_forces)
 from .joint_solve import MAX_ITERATIONS, JointSolution, joint_solve  # noqa: F401
+from .obstacles import closest_on_polyline
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
@@ -236,7 +237,8 @@ def _candidates_numpy(pts1: Array, q0a: Array, chain1: Array, chain0: Array, thi
     side of b the node started on (+-1, by b's start configuration), the normal on that
     side (past an end of b, the direction from the end: the capsule's rounded edge) and
     the gap (m) to b's face less ``thickness``; elsewhere side, normal and gap are 0.
-    Compiled in :func:`debspring.kernels.contact_candidates`; this is the reference."""
+    Compiled in :func:`debspring.contact_kernels.contact_candidates`; this is the
+    reference."""
     dist, _, j, t = closest_on_polyline(pts1, chain1)
     near = dist < thickness * 4.0 + np.linalg.norm(pts1 - q0a, axis=1) + \
         np.max(np.linalg.norm(chain1 - chain0, axis=1))
@@ -266,9 +268,10 @@ def may_detect(pairs: list[tuple[int, int]], q0: dict[int, Array], q1: dict[int,
     if len({len(q1[k]) for k in cards}) != 1:
         return pairs
     at = {k: i for i, k in enumerate(cards)}
-    flags = kernels.deep_pairs(np.array([q1[k] for k in cards]), np.array([q0[k] for k in cards]),
-                               [at[a] for a, _ in pairs], [at[b] for _, b in pairs], thickness,
-                               max(-COVERED_DEPTH, -tolerance))
+    flags = contact_kernels.deep_pairs(np.array([q1[k] for k in cards]),
+                                       np.array([q0[k] for k in cards]),
+                                       [at[a] for a, _ in pairs], [at[b] for _, b in pairs],
+                                       thickness, max(-COVERED_DEPTH, -tolerance))
     if flags is None:
         return pairs
     return [pair for pair, f in zip(pairs, flags.tolist()) if f]
@@ -282,7 +285,7 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     passes (a on b, b on a) are made: a card's interior nodes as well as its corners can
     meet the other's face; the rows this repeats where two faces lie flat on each other
     are shared through the contact compliance (:func:`joint_solve`)."""
-    cand = kernels.contact_candidates(q1[a], q0[a], q1[b], q0[b], thickness)
+    cand = contact_kernels.contact_candidates(q1[a], q0[a], q1[b], q0[b], thickness)
     if cand is None:
         cand = _candidates_numpy(q1[a], q0[a], q1[b], q0[b], thickness)
     near, j, t, side, normal, gap = cand
@@ -437,9 +440,9 @@ def crossing(p: Array, q: Array) -> bool:
     sec. 2.1). Node-to-segment contact sees nodes only: two segments that pass through
     each other between their nodes within one step leave every node outside the other
     card, and the rows that later meet the crossed faces contradict each other.
-    Compiled by :func:`debspring.kernels.crossing` where numba is available; the NumPy
-    form (:func:`_crossing_numpy`) is the reference."""
-    compiled = kernels.crossing(p, q)
+    Compiled by :func:`debspring.contact_kernels.crossing` where numba is available; the
+    NumPy form (:func:`_crossing_numpy`) is the reference."""
+    compiled = contact_kernels.crossing(p, q)
     if compiled is not None:
         return compiled
     return _crossing_numpy(p, q)

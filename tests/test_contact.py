@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from debspring.constraints import Constraints
-from debspring.contact import (CONTACT, ContactSet, CoulombFriction, HalfPlane, Polyline,
-                               PolynomialCurve, closest_on_polyline, impact_reset)
+from debspring.contact import CONTACT, ContactSet, impact_reset
+from debspring.friction import CoulombFriction
+from debspring.obstacles import HalfPlane, Polyline, PolynomialCurve, closest_on_polyline
 
 
 def _brute_polyline(p, chain, samples=20001):
@@ -121,7 +122,7 @@ def test_polyline_obstacle_capsule_gap():
 def test_compiled_closest_points_match_the_numpy_reference():
     # the compiled loop of closest_on_polyline against its NumPy reference, including a
     # zero-length segment and points past both ends of the chain
-    from debspring.contact import _closest_numpy
+    from debspring.obstacles import _closest_numpy
     rng = np.random.default_rng(3)
     for trial in range(50):
         chain = np.cumsum(rng.standard_normal((12, 2)), axis=0)
@@ -132,3 +133,18 @@ def test_compiled_closest_points_match_the_numpy_reference():
         np.testing.assert_array_equal(got[2], ref[2])
         for x, y in zip(got, ref):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-14)
+
+
+def test_the_moved_names_are_still_found_where_they_were():
+    # the obstacles and friction forces left contact, the contact kernels left kernels:
+    # their old importers find the same objects there
+    from debspring import contact, contact_kernels, friction, kernels, obstacles
+    for name in ("Proximity", "Obstacle", "HalfPlane", "Polyline", "PolynomialCurve",
+                 "closest_on_polyline", "_closest_numpy", "CLEAR_SLACK"):
+        assert getattr(contact, name) is getattr(obstacles, name)
+    for name in ("CoulombFriction", "SlipFriction"):
+        assert getattr(contact, name) is getattr(friction, name)
+    for name in ("contact_candidates", "deep_pairs", "closest_on_polyline", "crossing"):
+        assert getattr(kernels, name) is getattr(contact_kernels, name)
+    with pytest.raises(AttributeError):
+        kernels.no_such_kernel

@@ -174,7 +174,7 @@ def test_a_node_to_node_touch_takes_one_row(deep):
 def test_compiled_contact_candidates_match_the_numpy_reference():
     # two cards crossing at an angle, one end past the other's end (the capsule normal),
     # nodes on both sides: every output of the compiled loop equals the reference
-    from debspring import kernels
+    from debspring import contact_kernels, kernels
     from debspring.coupling import _candidates_numpy
     if not kernels.COMPILED:
         pytest.skip("compiled kernels disabled")
@@ -185,7 +185,7 @@ def test_compiled_contact_candidates_match_the_numpy_reference():
     xa = np.linspace(0.045, 0.0915, 25)           # the last node 1.5 mm past b's end
     a0 = np.stack([xa, 0.08 * (xa - 0.088) + 4e-4], axis=1)
     a1 = a0 + np.array([0.0, -4e-4]) + rng.normal(scale=2e-5, size=a0.shape)
-    got = kernels.contact_candidates(a1, a0, b1, b0, THICK)
+    got = contact_kernels.contact_candidates(a1, a0, b1, b0, THICK)
     ref = _candidates_numpy(a1, a0, b1, b0, THICK)
     assert got[0].any() and not got[0].all()          # some nodes near, some far
     np.testing.assert_array_equal(got[0], ref[0])

@@ -8,11 +8,12 @@ import pytest
 
 from debspring import Card, kernels
 from debspring.beam import DiscreteBeam
-from debspring.contact import (CLEAR_SLACK, CoulombFriction, ContactSet, HalfPlane, Polyline,
-                               PolynomialCurve)
+from debspring.contact import ContactSet
 from debspring.coupling import (CardContacts, _crossing_numpy, _relative, _row_matrix, crossing,
                                 make_rows, relative_velocity, store_forces)
+from debspring.friction import CoulombFriction
 from debspring.hand import PDHand
+from debspring.obstacles import CLEAR_SLACK, HalfPlane, Polyline, PolynomialCurve
 
 RNG = np.random.default_rng(7)
 

@@ -4,7 +4,7 @@ where it skips the root finding."""
 import numpy as np
 import pytest
 
-from debspring.contact import PolynomialCurve
+from debspring.obstacles import PolynomialCurve
 
 AXIS, FRONT = np.array([0.0, 1.0]), np.array([1.0, 0.0])
 LENGTH = 0.088   # m, a poker card

@@ -1,4 +1,4 @@
-"""Exact Coulomb friction on the floor (contact.HalfPlane with stick_slip) against the
+"""Exact Coulomb friction on the floor (obstacles.HalfPlane with stick_slip) against the
 closed form of a flat card pushed along the floor: it sticks below mu g, and above it
 slides with the acceleration a - mu g."""
 
@@ -8,9 +8,10 @@ import pytest
 from debspring import Card
 from debspring.beam import DiscreteBeam
 from debspring.constraints import Constraints
-from debspring.contact import STICK, ContactSet, HalfPlane, impact_reset
+from debspring.contact import STICK, ContactSet, impact_reset
 from debspring.forces import Gravity, NodeForce
 from debspring.integrators import make_integrator
+from debspring.obstacles import HalfPlane
 from debspring.system import State, System
 
 G, MU, DT, T_END = 9.81, 0.5, 1e-3, 0.05

@@ -13,7 +13,7 @@ position: the front card's phase-I shape shifted back by k ``deck.spacing`` alon
 frozen stack behind the last card (``deck.last_stack = "frozen"``, or every card's with
 ``deck.stack = "frozen"``) is that card's shape shifted back one more spacing and fitted
 by a polynomial of degree ``deck.stack_degree`` in the hand frame, as the run fits it
-(:meth:`debspring.contact.PolynomialCurve.fit`).
+(:meth:`debspring.obstacles.PolynomialCurve.fit`).
 
 Fingers and thumb are drawn as capsules (segment p0-p1 and radius, m): three fingers lying
 on the top edge of the deck across its thickness, whose front end follows the front-most
@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..contact import PolynomialCurve
+from ..obstacles import PolynomialCurve
 
 Array = NDArray[np.float64]
 
