@@ -71,3 +71,23 @@ def test_what_the_watch_raises_stops_the_passes():
         solver.step([falling], 1e-3, coupling.CardContacts.empty(),
                     {1: below.state.positions}, True, watch)
     assert len(calls) == 1
+
+
+def test_the_energy_guard_is_built_from_the_step_start(monkeypatch):
+    """The guard is built at the first pass that another follows (most steps take one),
+    still from the cards' start-of-step states."""
+    from debspring.spring import contact_solver
+    solver, falling, below = _drop()
+    q0, v0 = falling.state.positions.copy(), falling.state.velocities.copy()
+    built = []
+
+    class Recording(contact_solver.EnergyGuard):
+        def __init__(self, beam, gravity, start):
+            built.append({k: (q.copy(), v.copy()) for k, (q, v) in start.items()})
+            super().__init__(beam, gravity, start)
+
+    monkeypatch.setattr(contact_solver, "EnergyGuard", Recording)
+    solver.step([falling], 1e-3, coupling.CardContacts.empty(), {1: below.state.positions}, True)
+    assert len(built) == 1                      # several passes, one guard
+    assert set(built[0]) == {0}
+    assert np.array_equal(built[0][0][0], q0) and np.array_equal(built[0][0][1], v0)

@@ -218,3 +218,21 @@ def test_books_remember_energies_only_of_unchanged_configurations():
     ref = World.beam.evaluate(q).gradient @ (q - q0).ravel() - \
         (World.beam.energy(q) - World.beam.energy(q0))
     assert books.curvature_term(q0, q) == pytest.approx(ref, rel=1e-12, abs=1e-18)
+
+
+def test_top_speed_follows_the_state():
+    """A card's remembered top speed is the plain one of its velocities now."""
+    from debspring.constraints import Constraints
+    from debspring.spring import FLIGHT, CardState, CardSummary
+    from debspring.system import State
+    beam = DiscreteBeam.uniform(Card.poker(), 13)
+    q = _chain()
+    v = RNG.standard_normal(q.shape)
+    c = CardState(0, beam, State(0.0, q, v), FLIGHT, Constraints(13), None, 0.0,
+                  ContactSet(13), CardSummary(0, "AS"), None)
+    assert c.top_speed() == float(np.max(np.linalg.norm(v, axis=1)))
+    c.at(1e-3)                                   # the same velocities, a new state
+    assert c.top_speed() == float(np.max(np.linalg.norm(v, axis=1)))
+    w = 2.0 * v
+    c.state = State(2e-3, q, w)
+    assert c.top_speed() == float(np.max(np.linalg.norm(w, axis=1)))

@@ -168,11 +168,8 @@ class _Passes:
         self.warm: dict[int, Array] = {}
         self.let_go: set = set()
         # cards pushed by a hand gain its work: their trials are not held to the bound
-        self.guard = None
-        if may_halve and all(c.hand is None for c in moving):
-            self.guard = EnergyGuard(solver.world.beam, solver.world.scene.flight.gravity,
-                                     {k: (c.state.positions, c.state.velocities)
-                                      for k, c in self.cards.items()})
+        self.guarded = may_halve and all(c.hand is None for c in moving)
+        self._guard: EnergyGuard | None = None
 
     def solve(self) -> StepOutcome:
         dirty = set(self.cards)
@@ -194,9 +191,13 @@ class _Passes:
     def _check_energy(self, dirty: set[int]) -> None:
         """Stop the passes (ConvergenceError: the step is halved) at a trial that gives the
         cards more energy than gravity and their elastic energy could."""
-        if self.guard is None:
+        if not self.guarded:
             return
-        made = self.guard.broken({k: (self.steps[k].state.positions, self.steps[k].state.velocities)
+        if self._guard is None:     # built at the first pass another follows: most steps take one
+            self._guard = EnergyGuard(self.s.world.beam, self.s.world.scene.flight.gravity,
+                                      {k: (c.state.positions, c.state.velocities)
+                                       for k, c in self.cards.items()})
+        made = self._guard.broken({k: (self.steps[k].state.positions, self.steps[k].state.velocities)
                                   for k in dirty})
         if made is not None:
             c = next(iter(self.cards.values()))

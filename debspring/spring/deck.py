@@ -62,8 +62,14 @@ class CardState:
         self.state = State(t, self.state.positions, self.state.velocities, self.state.previous)
 
     def top_speed(self) -> float:
-        """Speed of the card's fastest node, m/s."""
-        return float(np.max(np.linalg.norm(self.state.velocities, axis=1)))
+        """Speed of the card's fastest node, m/s (kept with the velocities it was found
+        from: the scheduler and the cluster steps ask for it of every moving card)."""
+        v = self.state.velocities
+        hit = self.__dict__.get("_top_speed")
+        if hit is None or hit[0] is not v:
+            hit = (v, float(np.max(np.linalg.norm(v, axis=1))))
+            self.__dict__["_top_speed"] = hit
+        return hit[1]
 
     def kinetic_energy(self) -> float:
         """1/2 sum m_i |v_i|^2, J."""
