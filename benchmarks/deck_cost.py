@@ -5,6 +5,7 @@ run once in this process, every world step timed.
 world step: time s, wall s, cards awake, asleep, landed), ``deck_cost.png`` (the step's
 wall time against time with the cards landed, and against the cards awake) and
 ``deck_cost.json`` (the run's figures: wall time, slept card-steps, unresolved steps,
+active-set passes per step attempt (of the step, and of each card in it),
 penetrations, energy closure, the fitted cost per awake card, the halved steps by why). With sleeping, a step costs
 what its moving cards cost: flat in the cards landed, growing with the cards awake.
 
@@ -65,6 +66,9 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
         "min_dissipation_entry_J": min(min(c["energy"][k] for k in ("damping", "drag", "friction",
                                                                     "contact")) for c in s["cards"]),
         "step_cost_per_awake_card_s": float(fit[0]), "step_cost_base_s": float(fit[1]),
+        "passes_per_solve": spring.stats.get("passes", 0) / max(spring.stats.get("solves", 0), 1),
+        "passes_per_card_solve": spring.stats.get("card_passes", 0) / max(
+            spring.stats.get("card_solves", 0), 1),
         "halvings": dict(sorted(spring.stats.get("halvings", {}).items(), key=lambda kv: -kv[1])),
     }
     return {"figures": figures, "table": table}

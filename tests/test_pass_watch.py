@@ -91,3 +91,17 @@ def test_the_energy_guard_is_built_from_the_step_start(monkeypatch):
     assert len(built) == 1                      # several passes, one guard
     assert set(built[0]) == {0}
     assert np.array_equal(built[0][0][0], q0) and np.array_equal(built[0][0][1], v0)
+
+
+def test_the_deck_counts_the_passes_the_watch_sees():
+    """The passes counted in the deck's stats are the watched ones plus the last."""
+    solver, falling, below = _drop()
+    seen = []
+    stats = solver.deck.stats
+    before = {k: stats[k] for k in ("solves", "card_solves", "passes", "card_passes")}
+    solver.step([falling], 1e-3, coupling.CardContacts.empty(), {1: below.state.positions},
+                True, lambda ends: seen.append(1))
+    assert stats["solves"] - before["solves"] == 1
+    assert stats["card_solves"] - before["card_solves"] == 1
+    assert stats["passes"] - before["passes"] == len(seen) + 1
+    assert stats["card_passes"] - before["card_passes"] == len(seen) + 1   # one card each pass

@@ -174,7 +174,13 @@ class _Passes:
     def solve(self) -> StepOutcome:
         dirty = set(self.cards)
         resolved = False
+        stats = self.s.deck.stats
+        # what the passes cost, counted: step attempts, and cards in them
+        stats["solves"] = stats.get("solves", 0) + 1
+        stats["card_solves"] = stats.get("card_solves", 0) + len(self.cards)
         for _ in range(ACTIVE_SET_ITERATIONS):
+            stats["passes"] = stats.get("passes", 0) + 1
+            stats["card_passes"] = stats.get("card_passes", 0) + len(dirty)
             changed = self._pass(dirty)
             if not changed:
                 resolved = True
