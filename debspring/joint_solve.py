@@ -87,51 +87,79 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     rest (deck indices) to their positions (N, 2), m: partners of infinite mass, whose
     nodes and faces are rows on the moving cards alone."""
     rows = make_rows(contacts, friction)
-    n_rows = len(rows.contact)
     cards = sorted(problems)
-    fixed = fixed or {}
+    mats = {k: _CardRows(problems[k], contacts, rows, k) for k in cards}
+    c = _row_targets(problems, contacts, rows, cards, thickness, fixed or {})
+    start = start or {}
+    x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
+    soft = _row_softness(problems, contacts, rows, cards, compliance)
+    lam = _first_multipliers(contacts, rows)
+    tol: dict[int, float] = {}
+    for k in start:
+        problems[k].extra = mats[k].force(lam)
+        tol[k] = problems[k].cold_tolerance()
+    solved = _iterate(problems, mats, cards, x, lam, tol, c, soft, max_iterations)
+    if solved is None:
+        return None
+    lam, it = solved
+    normal, tangential = _split_forces(problems, mats, contacts, rows, lam)
+    return JointSolution(x, lam, normal, tangential, it)
+
+
+def _row_targets(problems: dict[int, StepProblem], contacts: CardContacts, rows: Rows,
+                 cards: list[int], thickness: float, fixed: dict[int, Array]) -> Array:
+    """The rows' right-hand sides c (R,), m/s, in A x = c: what the end-of-step velocities
+    must give for the gap to close at ``thickness`` along n and for a sticking node to keep
+    its start's relative position along tau. Cards at rest (``fixed``) enter with their
+    positions at both ends of the step: they do not move."""
     q0 = {**fixed, **{k: problems[k].state.positions for k in cards}}
     qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
-    mats = {k: _CardRows(problems[k], contacts, rows, k) for k in cards}
     h = problems[cards[0]].dt
     # row values: thickness along n, the start's relative position along tau (stick)
     value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
-    c = (value - _relative(contacts, rows, qeb)) / h
-    start = start or {}
-    x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
-    # the contact compliance, in the rows' velocity units: gap error = compliance * lambda
-    # the moving side's scheme (a's, or b's where a is at rest)
+    return (value - _relative(contacts, rows, qeb)) / h
+
+
+def _row_softness(problems: dict[int, StepProblem], contacts: CardContacts, rows: Rows,
+                  cards: list[int], compliance: float) -> Array:
+    """The contact ``compliance`` (m/N) of each row in the rows' velocity units (gap error
+    = compliance * lambda), by the scheme of the row's moving side: a's, or b's where a is
+    at rest (a card at rest has no scheme of its own)."""
+    h = problems[cards[0]].dt
     last_card = max(int(contacts.a.max(initial=0)), int(contacts.b.max(initial=0)), cards[-1])
     beta_of = np.zeros(last_card + 1)
     moving = np.zeros(last_card + 1, bool)
     for k in cards:
         beta_of[k], moving[k] = problems[k].stencil.beta_end, True
     mover = np.where(moving[contacts.a], contacts.a, contacts.b)[rows.contact]
-    soft = compliance / (beta_of[mover] * h)
-    lam = np.zeros(n_rows)
+    return compliance / (beta_of[mover] * h)
+
+
+def _first_multipliers(contacts: CardContacts, rows: Rows) -> Array:
+    """The multipliers (R,), N, the iterations start from: the contacts' last ones (a
+    tensile normal one as 0), a warm start near the answer where the contacts persist."""
+    lam = np.zeros(len(rows.contact))
     c_idx = rows.contact
     lam[~rows.tangential] = np.maximum(contacts.force_n, 0.0)
     lam[rows.tangential] = contacts.force_t[c_idx[rows.tangential]]
-    tol: dict[int, float] = {}
-    for k in start:
-        problems[k].extra = mats[k].force(lam)
-        tol[k] = problems[k].cold_tolerance()
+    return lam
+
+
+def _iterate(problems: dict[int, StepProblem], mats: dict, cards: list[int],
+             x: dict[int, Array], lam: Array, tol: dict[int, float], c: Array, soft: Array,
+             max_iterations: int) -> tuple[Array, int] | None:
+    """The joint Newton iterations from ``x`` (updated in place) and ``lam``: the converged
+    multipliers and the iteration count, or None where a residual is not finite, a card's
+    Jacobian is singular or the cap ``max_iterations`` is reached. Converged: every card
+    within its tolerance (``tol``, by card, filled in from each card's first residual where
+    missing) or at its round-off floor, and the rows' residual G at round-off of the
+    velocities."""
     last: dict[int, float] = {}
     for it in range(max_iterations + 1):
-        lin, ratio = {}, {}
-        done = True
-        for k in cards:
-            p = problems[k]
-            p.extra = mats[k].force(lam)
-            r, ab = p.linearise(x[k])
-            norm = float(np.abs(r * p.scale).max())
-            if not np.isfinite(norm):
-                return None
-            if k not in tol:
-                tol[k] = p.tolerance(norm)
-            done &= norm <= tol[k]
-            lin[k] = (r, ab)
-            ratio[k] = norm / tol[k]
+        linearised = _linearise(problems, mats, cards, x, lam, tol)
+        if linearised is None:
+            return None
+        lin, ratio, done = linearised
         g = soft * lam - c
         for k in cards:
             g[mats[k].own] += mats[k].A @ x[k]
@@ -141,15 +169,38 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
                                   for k in cards)
         last = ratio
         if (done or stalled) and float(np.abs(g).max(initial=0.0)) <= 1e-9 * max(v_scale, 1e-6):
-            break
+            return lam, it
         if it == max_iterations:
             return None
         dlam = _newton_step(mats, cards, lin, g, soft, x)
         if dlam is None:
             return None
         lam = lam + dlam
-    normal, tangential = _split_forces(problems, mats, contacts, rows, lam)
-    return JointSolution(x, lam, normal, tangential, it)
+    return None
+
+
+def _linearise(problems: dict[int, StepProblem], mats: dict, cards: list[int],
+               x: dict[int, Array], lam: Array, tol: dict[int, float]
+               ) -> tuple[dict, dict[int, float], bool] | None:
+    """Every card's residual and band Jacobian at ``x`` under the contact forces of
+    ``lam`` (each problem keeps them as its extra force), with each card's residual over
+    its tolerance and whether all are within it; None where a residual is not finite. A
+    card missing from ``tol`` gets the tolerance its first residual sets."""
+    lin, ratio = {}, {}
+    done = True
+    for k in cards:
+        p = problems[k]
+        p.extra = mats[k].force(lam)
+        r, ab = p.linearise(x[k])
+        norm = float(np.abs(r * p.scale).max())
+        if not np.isfinite(norm):
+            return None
+        if k not in tol:
+            tol[k] = p.tolerance(norm)
+        done &= norm <= tol[k]
+        lin[k] = (r, ab)
+        ratio[k] = norm / tol[k]
+    return lin, ratio, done
 
 
 def _newton_step(mats: dict, cards: list[int], lin: dict, g: Array, soft: Array,
