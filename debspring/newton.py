@@ -117,27 +117,49 @@ def solve(system: Callable[[Array], tuple[Array, Array]], residual: Callable[[Ar
             if not (options.line_search and stalled):
                 return NewtonResult(x, it, float("nan"), False)
             # the watchdog's full steps ran into a singular Jacobian: back to the best point
-            x = _backtrack(residual, best[0], best[2], best[1], scale)
-            r, jac = system(x)
-            merit, norm, stalled = _merit(r, scale), _norm(r * scale), 0
+            x, r, jac, merit = _from_best(system, residual, best, scale)
+            norm, stalled = _norm(r * scale), 0
             continue
         if best is None or merit < best[1]:
             best, stalled = (x, merit, dx), 0
-        trial = x + dx
-        r_trial, jac_trial = system(trial)
-        merit_trial = _merit(r_trial, scale)
-        if options.line_search and not merit_trial <= (1.0 - 1e-4) * best[1]:
-            if stalled < WATCHDOG and np.isfinite(merit_trial):
-                stalled += 1
-            else:
-                trial = _backtrack(residual, best[0], best[2], best[1], scale)
-                r_trial, jac_trial = system(trial)
-                merit_trial, stalled = _merit(r_trial, scale), 0
-        x, r, jac, merit = trial, r_trial, jac_trial, merit_trial
+        x, r, jac, merit, stalled = _watchdog_step(system, residual, x, dx, best, stalled,
+                                                   scale, options.line_search)
         previous, norm = norm, _norm(r * scale)
         if norm <= 100.0 * tol and (_norm(dx) <= step_tol or norm > STAGNATION * previous):
             return NewtonResult(x, it, norm, True)
     return NewtonResult(x, options.max_iterations, norm, norm <= tol)
+
+
+def _watchdog_step(system: Callable[[Array], tuple[Array, Array]],
+                   residual: Callable[[Array], Array], x: Array, dx: Array,
+                   best: tuple[Array, float, Array], stalled: int, scale: Array | float,
+                   line_search: bool) -> tuple[Array, Array, object, float, int]:
+    """The point one iteration of :func:`solve` moves to, with its residual, Jacobian,
+    merit and the new count of full steps in a row that did not beat the ``best`` merit:
+    the full Newton step ``x + dx``, or, with the ``line_search`` on, once ``stalled``
+    reaches ``WATCHDOG`` or the full step's merit is not finite, the backtracked step
+    from the best point (see the Notes of :func:`solve`)."""
+    trial = x + dx
+    r_trial, jac_trial = system(trial)
+    merit_trial = _merit(r_trial, scale)
+    if line_search and not merit_trial <= (1.0 - 1e-4) * best[1]:
+        if stalled < WATCHDOG and np.isfinite(merit_trial):
+            stalled += 1
+        else:
+            trial, r_trial, jac_trial, merit_trial = _from_best(system, residual, best, scale)
+            stalled = 0
+    return trial, r_trial, jac_trial, merit_trial, stalled
+
+
+def _from_best(system: Callable[[Array], tuple[Array, Array]],
+               residual: Callable[[Array], Array], best: tuple[Array, float, Array],
+               scale: Array | float) -> tuple[Array, Array, object, float]:
+    """Back to the ``best`` point (x, merit, Newton direction) and along its direction by
+    Armijo backtracking: where the watchdog's full steps led nowhere, the point reached,
+    with its residual, Jacobian and merit."""
+    x = _backtrack(residual, best[0], best[2], best[1], scale)
+    r, jac = system(x)
+    return x, r, jac, _merit(r, scale)
 
 
 def linear_solve(jac, rhs: Array, method: str = "banded") -> Array:
