@@ -28,13 +28,15 @@ import numpy as np
 
 
 def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | None = None,
-        window: tuple[float, float] = (0.0, 0.0)) -> dict:
+        window: tuple[float, float] = (0.0, 0.0), max_time: float | None = None) -> dict:
     """Run the default scene with ``n_cards`` cards; its per-step table and figures.
     ``snapshots``: a folder for the pickled machinery after each world step ending within
-    ``window`` (s)."""
+    ``window`` (s); ``max_time``: the scene's flight.max_time (s after the first release),
+    to stop early."""
     from debspring import load_scene
     from debspring.spring import CardSpring
-    scene = load_scene("default").replace(deck={"n_cards": n_cards},
+    flight = {} if max_time is None else {"max_time": max_time}
+    scene = load_scene("default").replace(deck={"n_cards": n_cards}, flight=flight,
                                           output={"render": False, "progress": False})
     rows: list[tuple[float, float, int, int, int]] = []
     spring = _Snapshots(scene, snapshots, window, progress=False, wall_limit=wall_limit)
