@@ -95,6 +95,16 @@ def barrier_stiffness(dhat: float, thickness: float, force: float) -> float:
 
 
 @dataclass
+class StepSetup:
+    """One step's cards' problems (StepProblem), contact mesh, lagged friction and dt (s)."""
+
+    problems: list
+    mesh: object
+    tangential: object
+    dt: float
+
+
+@dataclass
 class BarrierStats:
     """What a step cost: Newton iterations, card linearisations, line-search cuts and the
     smallest gap (m, distance less the contact thickness) at its end."""
@@ -153,39 +163,63 @@ class BarrierStep:
     def _vertices(self, moving: list[Array]) -> Array:
         return np.asfortranarray(np.concatenate(moving + self.statics))
 
-    def step(self, states: list[State], dt: float, stats: BarrierStats | None = None
-             ) -> list[State]:
-        """The cards' states after one step of ``dt`` (s); raises RuntimeError where Newton
-        does not converge (the caller halves the step)."""
-        ipc, s = self.ipc, self.settings
-        stats = stats if stats is not None else BarrierStats()
+    def setup(self, states: list[State], dt: float) -> "StepSetup":
+        """What one step of ``dt`` (s) from ``states`` solves with: each card's problem,
+        the contact mesh, and the friction lagged from the step's start (IPC sec. 5.2:
+        normal forces and tangents of the start)."""
         problems = [self.integrator.problem(sys, st, dt, Constraints(sys.beam.n_nodes))
                     for sys, st in zip(self.systems, states)]
-        q0 = [st.positions for st in states]
-        v0 = self._vertices(q0)
-        mesh = ipc.CollisionMesh(v0, self.edges)
+        mesh = self._mesh([st.positions for st in states])
+        v0 = self._vertices([st.positions for st in states])
+        tangential = self.ipc.TangentialCollisions()
+        tangential.build(mesh, v0, self._collisions(mesh, v0), self.barrier,
+                         self.settings.friction)
+        return StepSetup(problems, mesh, tangential, dt)
+
+    def _mesh(self, positions: list[Array]):
+        mesh = self.ipc.CollisionMesh(self._vertices(positions), self.edges)
         # still polylines (after the cards' vertices) do not meet each other: sleeping
         # cards lie on each other and on the floor closer than the contact thickness,
         # which would stop every step (a collision-free step of 0) and make the barrier
         # infinite
         mesh.can_collide = self._still_pairs_apart
-        h = dt
-        # lagged friction: normal forces and tangents of the step's start (IPC sec. 5.2)
-        start_set = self._collisions(mesh, v0)
-        tangential = ipc.TangentialCollisions()
-        tangential.build(mesh, v0, start_set, self.barrier, s.friction)
+        return mesh
+
+    def contact_forces(self, positions: list[Array]) -> Array:
+        """The barrier's push (N, 2), N, on every node of the moving cards at
+        ``positions`` (each (N_k, 2), m), in deck order."""
+        mesh = self._mesh(positions)
+        verts = self._vertices(positions)
+        collisions = self._collisions(mesh, verts)
+        if not len(collisions):
+            return np.zeros((self.n_moving, 2))
+        return -self.barrier.gradient(collisions, mesh, verts)[:2 * self.n_moving].reshape(-1, 2)
+
+    def step(self, states: list[State], dt: float, stats: BarrierStats | None = None
+             ) -> list[State]:
+        """The cards' states after one step of ``dt`` (s); raises RuntimeError where Newton
+        does not converge (the caller halves the step)."""
+        s = self.settings
+        stats = stats if stats is not None else BarrierStats()
+        su = self.setup(states, dt)
+        problems, mesh = su.problems, su.mesh
         # first guess: the cards' own predicted velocities, cut to a collision-free step
         x = np.concatenate([p.x0 for p in problems])
         x *= self._free_fraction(mesh, problems, np.zeros_like(x), x)
-        while not np.isfinite(self.merit(problems, mesh, tangential, x, h)):
+        while not np.isfinite(self.merit(su, x)):
             x *= 0.5        # the CCD's tolerance let a node within the thickness
             if not np.any(x):
                 break
         tol = None
         scale = np.concatenate([p.scale for p in problems])
+        ev = None
         for it in range(s.max_iterations + 1):
-            r, jac, collisions = self._linearise(problems, mesh, tangential, x, h)
-            stats.linearisations += len(problems)
+            if ev is None:
+                ev = self.evaluate(su, x)
+                if ev is None:
+                    raise RuntimeError("barrier step: a node within the contact thickness")
+                stats.linearisations += len(problems)
+            r, jac, collisions = ev
             norms = [float(np.abs(rk * p.scale).max()) for rk, p in zip(self._split(r), problems)]
             if not np.isfinite(norms).all():
                 raise RuntimeError("barrier step: residual not finite")
@@ -198,7 +232,7 @@ class BarrierStep:
                 raise RuntimeError(f"barrier step: Newton did not converge in {it} iterations")
             # the cards' bands in deck order: natural ordering keeps the fill small
             dx = scipy.sparse.linalg.splu(jac, permc_spec="NATURAL").solve(-r)
-            x = self._line_search(problems, mesh, tangential, x, dx, r, scale, h, stats)
+            x, ev = self._line_search(su, x, dx, r, scale, stats)
         stats.iterations += it
         stats.contacts = max(stats.contacts, len(collisions))
         ends = [p.finish(xk, it).state for p, xk in zip(problems, self._split(x))]
@@ -232,32 +266,45 @@ class BarrierStep:
         out.build(mesh, verts, s.dhat, dmin=self.thickness)
         return out
 
-    def _linearise(self, problems, mesh, tangential, x: Array, h: float):
-        """Residual R (2 n_moving,), its sparse Jacobian, and the contact pairs at x."""
+    def evaluate(self, su: "StepSetup", x: Array, jacobian: bool = True):
+        """(R (2 n_moving,), its sparse Jacobian or None, the contact pairs) at the
+        cards' end-of-step velocities x (m/s, flat, deck order) of the step ``su``; None
+        where a node is within the contact thickness of a face (the barrier is infinite
+        there)."""
         ipc = self.ipc
-        q1 = self._positions(problems, x)
-        verts = self._vertices(q1)
+        problems, mesh, tangential, h = su.problems, su.mesh, su.tangential, su.dt
+        verts = self._vertices(self._positions(problems, x))
         collisions = self._collisions(mesh, verts)
         m2 = 2 * self.n_moving
-        vel = np.zeros_like(verts)
-        vel[:self.n_moving] = x.reshape(-1, 2)
         grad = np.zeros(2 * len(verts))
         hess = None
         if len(collisions):
+            # the toolkit's distances are squared
+            if collisions.compute_minimum_distance(mesh, verts) <= self.thickness ** 2:
+                return None
             grad += self.barrier.gradient(collisions, mesh, verts)
-            hess = (h * h) * self.barrier.hessian(collisions, mesh, verts,
-                                                  ipc.PSDProjectionMethod.CLAMP)
+            if jacobian:
+                hess = (h * h) * self.barrier.hessian(collisions, mesh, verts,
+                                                      ipc.PSDProjectionMethod.CLAMP)
         if len(tangential):
+            vel = np.zeros_like(verts)
+            vel[:self.n_moving] = x.reshape(-1, 2)
             grad += self.friction.gradient(tangential, mesh, vel)
-            hf = h * self.friction.hessian(tangential, mesh, vel, ipc.PSDProjectionMethod.CLAMP)
-            hess = hf if hess is None else hess + hf
+            if jacobian:
+                hf = h * self.friction.hessian(tangential, mesh, vel,
+                                               ipc.PSDProjectionMethod.CLAMP)
+                hess = hf if hess is None else hess + hf
         residual, bands = [], []
         for p, xk, gk in zip(problems, self._split(x), self._split(grad[:m2])):
             p.extra = -gk.reshape(-1, 2)
-            rk, ab = p.linearise(xk)
+            if jacobian:
+                rk, ab = p.linearise(xk)
+                bands.append(ab)
+            else:
+                rk = p.residual(xk)
             residual.append(rk)
-            bands.append(ab)
-        return np.concatenate(residual), self._jacobian(bands, hess), collisions
+        jac = self._jacobian(bands, hess) if jacobian else None
+        return np.concatenate(residual), jac, collisions
 
     def _jacobian(self, bands: list[Array], hess) -> scipy.sparse.csc_matrix:
         """The cards' band Jacobians (gbsv storage) on the block diagonal, plus the
@@ -276,7 +323,7 @@ class BarrierStep:
             data = np.concatenate([data, h.data[keep]])
         return scipy.sparse.csc_matrix((data, (rows, cols)), shape=(m2, m2))
 
-    def merit(self, problems, mesh, tangential, x: Array, h: float) -> float:
+    def merit(self, su: StepSetup, x: Array) -> float:
         """The incremental potential of the step at x (J), whose gradient in v1 is the
         residual where the forces are conservative or derive from a dissipation potential
         (IPC sec. 3; Kane, Marsden, Ortiz & West 2000): 1/2 |v1 - v_hat|_M^2 + elastic
@@ -284,6 +331,7 @@ class BarrierStep:
         drag). The Kelvin-Voigt dashpots are left out: at the scenes' rates (3e-5 s) their
         power is a small part of a step's, and the merit only has to fall along Newton's
         direction."""
+        problems, mesh, tangential, h = su.problems, su.mesh, su.tangential, su.dt
         q1 = self._positions(problems, x)
         verts = self._vertices(q1)
         total = 0.0
@@ -304,56 +352,36 @@ class BarrierStep:
             total += h * self.friction(tangential, mesh, vel)
         return total
 
-    def _line_search(self, problems, mesh, tangential, x, dx, r, scale, h,
-                     stats: BarrierStats) -> Array:
-        """x + alpha dx: alpha cut to the collision-free fraction, then halved (at most
-        twelve times) until the scaled residual falls, or else the merit falls by Armijo's
-        rule (Nocedal & Wright 2006, sec. 3.1). The residual first: it costs one compiled
-        call a card where the merit needs the elastic energy; the merit where the
-        residual rises on the way into a barrier that Newton's step overshot. A trial
-        that brings a node within the contact thickness (the collision-free fraction is
-        found to a tolerance) is halved at once."""
-        alpha = self._free_fraction(mesh, problems, x, x + dx)
+    def _line_search(self, su: StepSetup, x, dx, r, scale, stats: BarrierStats):
+        """x + alpha dx and its evaluation (:meth:`_evaluate`, reused by the next Newton
+        iteration): alpha cut to the collision-free fraction, then halved (at most twelve
+        times) until the scaled residual falls, or else the merit falls by Armijo's rule
+        (Nocedal & Wright 2006, sec. 3.1). The residual first: it costs one compiled call
+        a card where the merit needs the elastic energy; the merit where the residual
+        rises on the way into a barrier that Newton's step overshot. A trial that brings a
+        node within the contact thickness (the collision-free fraction is found to a
+        tolerance) is halved at once."""
+        alpha = self._free_fraction(su.mesh, su.problems, x, x + dx)
         size = float(np.abs(r * scale).max())
         slope = float(r @ dx)         # r is the merit's gradient (up to the dashpots)
         base = None
         for _ in range(12):
             trial = x + alpha * dx
-            rt = self._residual(problems, mesh, tangential, trial, h)
-            if rt is not None:
-                if float(np.abs(rt * scale).max()) < (1.0 - 1e-4 * alpha) * size:
-                    return trial
+            ev = self.evaluate(su, trial)
+            if ev is not None:
+                stats.linearisations += len(su.problems)
+                if float(np.abs(ev[0] * scale).max()) < (1.0 - 1e-4 * alpha) * size:
+                    return trial, ev
                 if base is None:
-                    base = self.merit(problems, mesh, tangential, x, h)
+                    base = self.merit(su, x)
                 # a fall the merit's round-off can hide does not count: where the dashpots
                 # (left out of it) hold the residual, it would accept steps that cycle
-                fall = base - self.merit(problems, mesh, tangential, trial, h)
+                fall = base - self.merit(su, trial)
                 if fall > max(-1e-4 * alpha * slope, 1e-12 * abs(base)):
-                    return trial
+                    return trial, ev
             alpha *= 0.5
             stats.cuts += 1
-        return x + alpha * dx
-
-    def _residual(self, problems, mesh, tangential, x: Array, h: float) -> Array | None:
-        """R at x, without the Jacobian; None where a node is within the contact
-        thickness of a face (the barrier is infinite there)."""
-        verts = self._vertices(self._positions(problems, x))
-        collisions = self._collisions(mesh, verts)
-        grad = np.zeros(2 * len(verts))
-        if len(collisions):
-            # the toolkit's distances are squared
-            if collisions.compute_minimum_distance(mesh, verts) <= self.thickness ** 2:
-                return None
-            grad += self.barrier.gradient(collisions, mesh, verts)
-        if len(tangential):
-            vel = np.zeros_like(verts)
-            vel[:self.n_moving] = x.reshape(-1, 2)
-            grad += self.friction.gradient(tangential, mesh, vel)
-        out = []
-        for p, xk, gk in zip(problems, self._split(x), self._split(grad[:2 * self.n_moving])):
-            p.extra = -gk.reshape(-1, 2)
-            out.append(p.residual(xk))
-        return np.concatenate(out)
+        return x + alpha * dx, None
 
 
 def _block_band_pattern(sizes: list[int]) -> tuple[NDArray[np.int64], NDArray[np.int64],

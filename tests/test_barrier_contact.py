@@ -12,7 +12,6 @@ pytest.importorskip("ipctk")
 from debspring.barrier_contact import BarrierSettings, BarrierStats, BarrierStep, barrier_stiffness  # noqa: E402
 from debspring.beam import DiscreteBeam  # noqa: E402
 from debspring.card import Card  # noqa: E402
-from debspring.constraints import Constraints  # noqa: E402
 from debspring.forces import Gravity  # noqa: E402
 from debspring.integrators import ImplicitEuler  # noqa: E402
 from debspring.system import State, System  # noqa: E402
@@ -75,18 +74,9 @@ def test_card_at_rest_on_the_floor_carries_its_weight():
     assert 0.0 < gap.min() and gap.max() < 1e-5            # within dhat, never below
     # the floor's push on every node balances its weight: the residual without gravity
     # is the barrier alone, so the summed barrier force is M g (measured to 3e-15 rel.)
-    force = _barrier_force(step, states)
+    force = step.contact_forces([states[0].positions])
     assert force[:, 1].sum() == pytest.approx(beam.masses.sum() * G, rel=1e-12)
     assert abs(force[:, 0].sum()) < 1e-15
-
-
-def _barrier_force(step, states) -> np.ndarray:
-    verts = step._vertices([s.positions for s in states])
-    import ipctk
-    mesh = ipctk.CollisionMesh(verts, step.edges)
-    mesh.can_collide = step._still_pairs_apart
-    grad = step.barrier.gradient(step._collisions(mesh, verts), mesh, verts)
-    return -grad[:2 * step.n_moving].reshape(-1, 2)
 
 
 @pytest.mark.parametrize("theta, mu", [(10.0, 0.3), (25.0, 0.3)])
@@ -134,26 +124,20 @@ def test_jacobian_is_the_residuals_derivative():
     """Central differences of the residual along random directions (the barrier and the
     friction terms with their PSD-projected Hessians, which are exact where the
     projection clips nothing: a flat card pressed onto a flat one)."""
-    import ipctk
     beam = _beam()
     step = _stepper(beam, (0.0, -G), n_cards=2)
     states = [State(0.0, _flat(beam, 4e-6), np.zeros((N, 2))),
               State(0.0, _flat(beam, THICKNESS + 9e-6, 0.01), np.tile([0.03, -0.002], (N, 1)))]
-    dt = 1e-3
-    problems = [ImplicitEuler().problem(s_, st, dt, Constraints(N))
-                for s_, st in zip(step.systems, states)]
-    v0 = step._vertices([s.positions for s in states])
-    mesh = ipctk.CollisionMesh(v0, step.edges)
-    mesh.can_collide = step._still_pairs_apart
-    tangential = ipctk.TangentialCollisions()
-    tangential.build(mesh, v0, step._collisions(mesh, v0), step.barrier, 0.3)
+    setup = step.setup(states, 1e-3)
     x = np.zeros(4 * N)
-    r, jac, collisions = step._linearise(problems, mesh, tangential, x, dt)
-    assert len(collisions) > 0 and len(tangential) > 0
+    r, jac, collisions = step.evaluate(setup, x)
+    assert len(collisions) > 0 and len(setup.tangential) > 0
     rng = np.random.default_rng(1)
+    worst = 0.0
     for _ in range(3):
         d = rng.standard_normal(4 * N) * 1e-4
         eps = 1e-3
-        fd = (step._residual(problems, mesh, tangential, x + eps * d, dt)
-              - step._residual(problems, mesh, tangential, x - eps * d, dt)) / (2 * eps)
-        assert np.abs(fd - jac @ d).max() <= 1e-5 * np.abs(fd).max()
+        fd = (step.evaluate(setup, x + eps * d, jacobian=False)[0]
+              - step.evaluate(setup, x - eps * d, jacobian=False)[0]) / (2 * eps)
+        worst = max(worst, np.abs(fd - jac @ d).max() / np.abs(fd).max())
+    assert worst <= 2e-6                                   # measured 1.7e-7
