@@ -20,7 +20,9 @@ partners:
 
 It prints, and writes to ``DIR/contact_methods.json`` and ``.png``: wall time, Newton
 linearisations of a card, failed (halved) steps, the deepest card-card contact, the cards'
-kinetic energy at the end, and how far the methods' cards end apart. Needs the ``ipc``
+kinetic energy at the end, and how far the methods' cards end apart (the cards lying on
+the pile at the start, and all: a card landing during the run bounces off the paper's
+plastic impact and off the barrier differently). Needs the ``ipc``
 extra (ipctk).
 """
 
@@ -118,7 +120,8 @@ def run_barrier(path: str, steps: int) -> dict:
     integ = scheduler.stepper.solver.settling.integrator
     step = BarrierStep(integ, systems, [floor] + still, dmin,
                        BarrierSettings(friction=sc.deck.card_friction),
-                       gravity=(0.0, -sc.flight.gravity), drag=world.drag.coefficients)
+                       gravity=(0.0, -sc.flight.gravity), drag=world.drag.coefficients,
+                       still_friction=[sc.flight.ground_friction] + [sc.deck.card_friction] * len(still))
     states = [c.state for c in cards]
     dt = sc.flight.dt
     stats = BarrierStats()
@@ -177,15 +180,26 @@ def make_snapshot(n_cards: int, at: float, folder: Path) -> str:
     return str(found[0])
 
 
+#: Top node speed (m/s) under which a card of the pile counts as lying on it at the start.
+LYING = 0.3
+
+
 def compare(path: str, steps: int) -> dict:
     """Both methods on the snapshot at ``path``; their figures and how far apart their
-    cards end (largest centre distance, m)."""
+    cards end (centre distance, m, by card; the largest among the cards lying on the pile
+    at the start and among all: a card that lands during the run bounces differently off
+    a plastic impact, the paper's, and off a barrier, which implicit Euler damps)."""
+    scheduler, _ = _load(path)
+    lying = {c.index for c in scheduler.deck.cards if c.top_speed() < LYING}
     mm = run_mass_modification(path, steps)
     ipc = run_barrier(path, steps)
-    apart = max(float(np.hypot(*(np.subtract(mm["centres_m"][k], ipc["centres_m"][k]))))
-                for k in ipc["cards"] if k in mm["centres_m"])
+    apart = {k: float(np.hypot(*np.subtract(mm["centres_m"][k], ipc["centres_m"][k])))
+             for k in ipc["cards"] if k in mm["centres_m"]}
     return {"snapshot": str(path), "steps": steps, "methods": [mm, ipc],
-            "largest_centre_difference_m": apart}
+            "centre_difference_m": apart,
+            "largest_centre_difference_m": max(apart.values()),
+            "largest_centre_difference_lying_m": max((v for k, v in apart.items() if k in lying),
+                                                     default=0.0)}
 
 
 def write(out: Path, data: dict) -> None:
@@ -226,8 +240,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{m['method']:>18}: {m['wall_s']:7.2f} s wall, {m['linearisations']:6d} "
               f"linearisations, {m['failed_steps']:3d} failed steps, deepest contact "
               f"{m['deepest_contact_m']:.2e} m, kinetic energy {m['kinetic_energy_J']:.2e} J")
-    print(f"cards {data['methods'][0]['cards']}; largest centre difference "
-          f"{data['largest_centre_difference_m']:.2e} m")
+    print(f"cards {data['methods'][1]['cards']}; largest centre difference "
+          f"{data['largest_centre_difference_lying_m']:.2e} m among those lying on the pile at "
+          f"the start, {data['largest_centre_difference_m']:.2e} m among all")
     write(out, data)
     return 0
 

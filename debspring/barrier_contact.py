@@ -134,11 +134,15 @@ class BarrierStep:
     gravity : (2,) array, m/s^2, and drag : (N,) array, kg/m (the node drag coefficients
         c_i of F_i = -c_i |v_i| v_i): the cards' forces whose potentials enter the line
         search's merit (see :meth:`merit`)
+    still_friction : Coulomb coefficient of each still polyline (-), or None for
+        ``settings.friction``; a contact takes the larger of its two sides' (the floor's
+        against a card's, the cards' with each other)
     """
 
     def __init__(self, integrator, systems: list[System], statics: list[Array],
                  thickness: float, settings: BarrierSettings = BarrierSettings(),
-                 gravity=(0.0, -9.81), drag: Array | None = None) -> None:
+                 gravity=(0.0, -9.81), drag: Array | None = None,
+                 still_friction: list[float] | None = None) -> None:
         self.gravity = np.asarray(gravity, float)
         self.drag = drag
         ipc = _ipctk()
@@ -159,6 +163,9 @@ class BarrierStep:
         self.kappa = kappa
         self._pattern = None
         self._still_pairs_apart = ipc.make_static_obstacle_filter(self.n_moving)
+        mu = [settings.friction] * len(self.statics) if still_friction is None else still_friction
+        self.mu = np.concatenate([np.full(self.n_moving, settings.friction)]
+                                 + [np.full(len(p), f) for p, f in zip(self.statics, mu)])
 
     def _vertices(self, moving: list[Array]) -> Array:
         return np.asfortranarray(np.concatenate(moving + self.statics))
@@ -172,8 +179,8 @@ class BarrierStep:
         mesh = self._mesh([st.positions for st in states])
         v0 = self._vertices([st.positions for st in states])
         tangential = self.ipc.TangentialCollisions()
-        tangential.build(mesh, v0, self._collisions(mesh, v0), self.barrier,
-                         self.settings.friction)
+        tangential.build(mesh, v0, self._collisions(mesh, v0), self.barrier, self.mu, self.mu,
+                         max)
         return StepSetup(problems, mesh, tangential, dt)
 
     def _mesh(self, positions: list[Array]):
