@@ -25,9 +25,10 @@ On the thumb and the frozen stack, friction is the regularised law of
 :mod:`debspring.friction`, with its loads R_n and slip speeds s refreshed here at each
 pass of the active set.
 
-The geometry the rules ask (closest points, normals, gaps) is in :mod:`debspring.obstacles`,
-the friction forces in :mod:`debspring.friction`; both are importable from here too, where
-their callers have always found them.
+The rules themselves are in :mod:`debspring.contact_rules` (the mixin ContactSet takes
+them from), the geometry they ask (closest points, normals, gaps) in
+:mod:`debspring.obstacles`, the friction forces in :mod:`debspring.friction`; all are
+importable from here too, where their callers have always found them.
 """
 
 from __future__ import annotations
@@ -38,23 +39,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .constraints import Constraints
+# the modes, tolerances and rules, where the callers of this module have always found them
+from .contact_rules import (CONE_TOLERANCE, CONTACT, FREE, MAX_SWITCHES, STICK,  # noqa: F401
+                            ActiveSetRules, Update)
 from .friction import CoulombFriction, SlipFriction
 # the obstacles, where the callers of this module have always found them
 from .obstacles import (CLEAR_SLACK, HalfPlane, Obstacle, Polyline, PolynomialCurve,  # noqa: F401
-                        Proximity, _closest_numpy, closest_on_polyline)
+                        Proximity, _closest_numpy, closest_on_polyline, tangent_of)
 
 Array = NDArray[np.float64]
 
-#: Modes of a node with respect to one obstacle: free, in contact (sliding, or with the
-#: regularised friction law), sticking (exact Coulomb, obstacles with ``stick_slip``).
-FREE, CONTACT, STICK = 0, 1, 2
-#: Stick/slip switches a node may make within one step (the passes then end).
-MAX_SWITCHES = 2
-#: Relative slack of the Coulomb cone for a sticking contact: it slips once |R_t| exceeds
-#: mu R_n (1 + CONE_TOLERANCE). A node held exactly on the cone (a sliding node brought to
-#: a stop within the step) otherwise flips between stick and slip on round-off, a pass of
-#: the active set each time; 1e-3 of the friction force is far below what the tests see.
-CONE_TOLERANCE = 1e-3
 
 
 @dataclass
@@ -96,32 +90,8 @@ class NodeContacts:
                             self.weight.copy(), self.slip.copy())
 
 
-def tangent_of(normal: Array) -> Array:
-    """The tangent t = (-n_y, n_x) of unit normals (M, 2)."""
-    t = np.empty_like(normal)
-    t[:, 0] = -normal[:, 1]
-    t[:, 1] = normal[:, 0]
-    return t
-
-
-@dataclass(frozen=True)
-class Update:
-    """What :meth:`ContactSet.update` changed: ``joined``, ``left``, ``stuck``, ``slipped``
-    node counts and the largest relative change of a slipping node's friction load."""
-
-    joined: int = 0
-    left: int = 0
-    stuck: int = 0
-    slipped: int = 0
-    friction_change: float = 0.0
-
-    @property
-    def changed(self) -> bool:
-        return bool(self.joined or self.left or self.stuck or self.slipped)
-
-
 @dataclass
-class ContactSet:
+class ContactSet(ActiveSetRules):
     """The active contacts of one card (N nodes) with every obstacle, by obstacle key.
 
     Parameters
@@ -305,150 +275,6 @@ class ContactSet:
             for k, c in zip(keys, coef):
                 out[k][0][i] = c
         return out
-
-    def begin_step(self) -> None:
-        """Start a step's active-set iterations: within one step a node that joined may not
-        leave again, so the iterations end in at most a few passes."""
-        self._joined = {k: np.zeros(self.n_nodes, bool) for k in self.states}
-        self._let_go = {k: np.zeros(self.n_nodes, bool) for k in self.states}
-        self._switches = {k: np.zeros(self.n_nodes, np.int64) for k in self.states}
-
-    def update(self, obstacles: dict[str, Obstacle], q0: Array, v0: Array, q1: Array,
-               v1: Array, reaction: Array, dt: float, v_mean: Array | None = None) -> Update:
-        """Apply the join / leave rules after a trial step from (q0, v0) to (q1, v1);
-        ``reaction`` (N, 2) in N is the whole constraint force over the step, the impact
-        impulse of the start-of-step velocity reset included (divided by dt). Also
-        refreshes the friction loads R_n and slip speeds s from ``v_mean`` (the scheme's
-        velocity over the step, default v1) and reports their largest relative change."""
-        v_mean = v1 if v_mean is None else v_mean
-        joined = left = 0
-        counts = [0, 0, 0.0]         # stuck, slipped, largest friction change
-        parts = self.split_reaction(reaction)
-        if not hasattr(self, "_joined"):
-            self.begin_step()
-        for key, obs in obstacles.items():
-            st = self.state(key)
-            was_joined = _memory(self._joined, key, self.n_nodes, bool)
-            act = st.active
-            if act.any():
-                leave = self._leave(key, st, obs, act, was_joined, parts, v_mean, counts)
-                left += int(leave.sum())
-                free = np.flatnonzero(~st.active & ~leave)
-            else:                    # nothing held, nothing to leave
-                if obs.clear_of(q1, self.join_tolerance):
-                    continue         # and nothing to join
-                free = np.arange(self.n_nodes)
-            # join: a free node whose end-of-step position penetrates
-            if free.size and not obs.clear_of(q1[free], self.join_tolerance):
-                # only penetration matters here: the stack may skip nodes surely clear of it
-                prox = obs.query(q1[free], far=0.0) if isinstance(obs, PolynomialCurve) \
-                    else obs.query(q1[free])
-                pen = prox.inside & (prox.gap < -self.join_tolerance)
-                idx = free[pen]
-                if idx.size:
-                    self._join(st, obs, idx, q0, v0, prox, pen, dt)
-                    was_joined[idx] = True
-                    joined += int(idx.size)
-            # an active node that left the obstacle's extent (slid off the thumb tip)
-            actn = np.flatnonzero(st.active)
-            if actn.size:
-                off = actn[~obs.applies(q1[actn])]
-                st.mode[off] = FREE
-                left += int(off.size)
-        return Update(joined, left, counts[0], counts[1], counts[2])
-
-    def _leave(self, key: str, st: NodeContacts, obs: Obstacle, act, was_joined, parts,
-               v_mean: Array, counts: list) -> NDArray[np.bool_]:
-        """The leave rule and the friction loads of the active nodes ``act`` of one
-        obstacle (:meth:`update`); returns the nodes that leave. ``counts`` (stuck,
-        slipped, largest relative friction change) are added to in place."""
-        rn = parts.get(key, (np.zeros(self.n_nodes), None))[0]
-        # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
-        # a node that joined in this step and is pulled (its neighbours stopped it short
-        # of the surface) leaves once; if it penetrates again it stays for the step
-        let_go = _memory(self._let_go, key, self.n_nodes, bool)
-        leave = act & (rn < 0.0) & (~was_joined | ~let_go)
-        let_go |= leave & was_joined
-        keep = act & ~leave
-        change = counts[2]
-        if obs.stick_slip and obs.friction > 0.0:
-            rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]
-            stuck, slipped, change = self._stick_slip(key, st, obs, keep, rn, rt, v_mean, change)
-            counts[0] += stuck
-            counts[1] += slipped
-        elif keep.any() and obs.friction > 0.0:
-            old = st.normal_force[keep]
-            new = np.maximum(rn[keep], 0.0)
-            scale = max(float(np.max(new)), 1e-12)
-            change = max(change, float(np.max(np.abs(new - old))) / scale)
-            vt = np.einsum("na,na->n", v_mean[keep] - st.surface_velocity[keep],
-                           tangent_of(st.normal[keep]))
-            s_new = np.sqrt(vt * vt + self.stick_speed**2)
-            weight = new / scale     # nodes that carry load decide
-            change = max(change, float(np.max(weight * np.abs(s_new - st.speed[keep]) / s_new)))
-            st.speed[keep] = s_new
-        counts[2] = change
-        st.normal_force[act] = np.maximum(rn[act], 0.0)
-        st.mode[leave] = FREE
-        return leave
-
-    def _stick_slip(self, key: str, st: NodeContacts, obs: Obstacle, keep, rn: Array, rt: Array,
-                    v_mean: Array, change: float) -> tuple[int, int, float]:
-        """Coulomb's law, exactly (Wriggers 2006, sec. 5.2, the return map of the active
-        set): a sticking node slips once its tangential reaction |R_t| exceeds mu R_n, along
-        R_t; a sliding node sticks once it moves along its friction force (its slip has
-        reversed within the step). Where a sliding node's load mu R_n is not in the solve
-        (see :meth:`constraints`) it is lagged by one pass, and the passes go on until it
-        settles."""
-        mu = obs.friction
-        switches = _memory(self._switches, key, self.n_nodes, np.int64)
-        may = keep & (switches < MAX_SWITCHES)
-        limit = mu * np.maximum(rn, 0.0) * (1.0 + CONE_TOLERANCE)
-        to_slip = may & (st.mode == STICK) & (np.abs(rt) > limit)
-        vt = np.einsum("na,na->n", v_mean - st.surface_velocity, tangent_of(st.normal))
-        to_stick = may & (st.mode == CONTACT) & (st.slip * vt > 0.0)
-        st.slip[to_slip] = np.sign(rt[to_slip])
-        st.mode[to_slip] = CONTACT
-        st.mode[to_stick] = STICK
-        switches[to_slip | to_stick] += 1
-        sliding = keep & (st.mode == CONTACT)
-        implicit = self._implicit.get(key)
-        lagged = sliding if implicit is None else sliding & ~implicit
-        if lagged.any():
-            old, new = st.normal_force[lagged], np.maximum(rn[lagged], 0.0)
-            scale = max(float(np.max(new)), 1e-12)
-            change = max(change, float(np.max(np.abs(new - old))) / scale)
-        return int(to_stick.sum()), int(to_slip.sum()), change
-
-    def _join(self, st: NodeContacts, obs: Obstacle, idx, q0, v0, prox: Proximity, pen, dt) -> None:
-        # the normal of the exact closest point of the predicted position (paper sec. 3.4)
-        n = prox.normal[pen]
-        st.normal[idx] = n
-        vs = prox.surface_velocity[pen]
-        st.surface_velocity[idx] = vs
-        # gap of q0 measured along that normal from the closest point of q1
-        g0 = np.einsum("ma,ma->m", q0[idx] - prox.point[pen], n) - obs.offset
-        st.target[idx] = -g0 / dt
-        if prox.segment is not None:
-            st.segment[idx] = prox.segment[pen]
-            st.weight[idx] = prox.weight[pen]
-        # with exact Coulomb friction a landing node sticks first; the pass after tells
-        # whether its tangential impulse fits mu times the normal one
-        st.mode[idx] = STICK if (obs.stick_slip and obs.friction > 0.0) else CONTACT
-        st.slip[idx] = 0.0
-        st.normal_force[idx] = 0.0
-        vt = np.einsum("ma,ma->m", v0[idx] - vs, tangent_of(n))
-        st.speed[idx] = np.sqrt(vt * vt + self.stick_speed**2)
-
-
-def _memory(book: dict, key: str, n: int, dtype) -> NDArray:
-    """``book[key]``, made zeros (n,) of ``dtype`` on first use (the per-step iteration
-    memory of :class:`ContactSet`)."""
-    out = book.get(key)
-    if out is None:
-        out = book[key] = np.zeros(n, dtype)
-    return out
-
 
 def impact_reset(v0: Array, contacts: ContactSet, masses: Array,
                  obstacles: dict[str, Obstacle]) -> tuple[Array, float]:

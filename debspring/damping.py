@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks, energies, kernels
+from . import checks, dashpot_kernels, energies
 from .beam import DiscreteBeam, ElasticState
 from .integrators import EnergyMidpoint, ImplicitEuler, Integrator
 from .newton import NewtonOptions
@@ -75,7 +75,7 @@ def axial_dashpots(beam: DiscreteBeam, positions: Array, velocities: Array,
     operations cost more than the arithmetic at card sizes: ~38 us against ~2 us at 25
     nodes); :func:`_axial_dashpots_numpy` is the reference.
     """
-    compiled = kernels.axial_dashpots(positions, velocities, beam.rest_lengths,
+    compiled = dashpot_kernels.axial_dashpots(positions, velocities, beam.rest_lengths,
                                       beta * beam.card.EA, bool(jacobians))
     if compiled is not None:
         return compiled
@@ -126,7 +126,7 @@ def bending_dashpots(beam: DiscreteBeam, positions: Array, velocities: Array,
     Compiled by :mod:`debspring.kernels` where numba is available;
     :func:`_bending_dashpots_numpy` is the reference.
     """
-    compiled = kernels.bending_dashpots(positions, velocities, beam._voronoi_interior,
+    compiled = dashpot_kernels.bending_dashpots(positions, velocities, beam._voronoi_interior,
                                         beta * beam.card.EI, beam.curvature_measure,
                                         bool(jacobians))
     if compiled is not None:

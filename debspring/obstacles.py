@@ -39,6 +39,14 @@ Array = NDArray[np.float64]
 CLEAR_SLACK = 1e-9
 
 
+def tangent_of(normal: Array) -> Array:
+    """The tangent t = (-n_y, n_x) of unit normals (M, 2)."""
+    t = np.empty_like(normal)
+    t[:, 0] = -normal[:, 1]
+    t[:, 1] = normal[:, 0]
+    return t
+
+
 @dataclass(frozen=True)
 class Proximity:
     """Closest points of M nodes on one obstacle.

@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
+from . import dashpot_kernels, kernels
 from .banded import DIAGONAL_ROW, STORAGE_ROWS
 
 Array = NDArray[np.float64]
@@ -122,13 +122,13 @@ def _card_step(mode, q_eval, v_eval, q0, q_end_base, beta_end_h, rest, lv, EA, E
     if damped:
         gd = np.zeros(2 * n)
         ga, da, sa = np.empty((ne, 4)), np.empty((nh, 4, 4)), np.empty((nh, 4, 4))
-        kernels._dashpot_loop(q_eval, v_eval, rest, beta_EA, hessian, ga, da, sa)
+        dashpot_kernels._dashpot_loop(q_eval, v_eval, rest, beta_EA, hessian, ga, da, sa)
         _add_gradient(gd, ga)
         if hessian:
             _with_dashpots(js, da, sa, scale)
         if beta_EI > 0.0:
             gb, db, sb = np.empty((ne - 1, 6)), np.empty((nbh, 6, 6)), np.empty((nbh, 6, 6))
-            kernels._bend_dashpot_loop(q_eval, v_eval, lv, beta_EI, measure, hessian, gb, db, sb)
+            dashpot_kernels._bend_dashpot_loop(q_eval, v_eval, lv, beta_EI, measure, hessian, gb, db, sb)
             _add_gradient(gd, gb)
             if hessian:
                 _with_dashpots(jb, db, sb, scale)
