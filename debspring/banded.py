@@ -205,3 +205,25 @@ def solve(ab: Array, rhs: Array, method: str = "banded") -> Array:
     if method == "dense":
         return np.linalg.solve(to_dense(ab), rhs)
     raise ValueError(f"linear solver method must be 'banded' or 'dense', got {method!r}")
+
+
+def block_band_pattern(sizes: list[int]) -> tuple[NDArray[np.int64], NDArray[np.int64],
+                                                    NDArray[np.int64]]:
+    """Rows, columns and the flat index into the concatenated gbsv arrays (A[i, j] at
+    ab[DIAGONAL_ROW + i - j, j]) of every band entry of block-diagonal band matrices of
+    the given sizes: the sparse assembly of several chains' Jacobians coupled by terms
+    that are not banded (:mod:`debspring.barrier_contact`), one gather a Newton step."""
+    rows, cols, take = [], [], []
+    start, flat = 0, 0
+    k = HALF_BANDWIDTH
+    for n in sizes:
+        i, o = np.meshgrid(np.arange(n), np.arange(-k, k + 1), indexing="ij")
+        j = i + o
+        ok = (j >= 0) & (j < n)
+        i, j = i[ok], j[ok]
+        rows.append(start + i)
+        cols.append(start + j)
+        take.append(flat + (DIAGONAL_ROW + i - j) * n + j)
+        start += n
+        flat += STORAGE_ROWS * n
+    return np.concatenate(rows), np.concatenate(cols), np.concatenate(take)

@@ -34,7 +34,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 from numpy.typing import NDArray
 
-from .banded import DIAGONAL_ROW, HALF_BANDWIDTH
+from .banded import block_band_pattern
 from .constraints import Constraints
 from .system import State, System
 
@@ -318,7 +318,7 @@ class BarrierStep:
         contact terms ``hess`` (sparse over all vertices' DOFs, or None), in one sparse
         assembly."""
         if self._pattern is None:
-            self._pattern = _block_band_pattern([2 * n for n in self.n_nodes])
+            self._pattern = block_band_pattern([2 * n for n in self.n_nodes])
         rows, cols, take = self._pattern
         data = np.concatenate([ab.ravel() for ab in bands])[take]
         m2 = 2 * self.n_moving
@@ -389,24 +389,3 @@ class BarrierStep:
             alpha *= 0.5
             stats.cuts += 1
         return x + alpha * dx, None
-
-
-def _block_band_pattern(sizes: list[int]) -> tuple[NDArray[np.int64], NDArray[np.int64],
-                                                    NDArray[np.int64]]:
-    """Rows, columns and the flat index into the concatenated gbsv arrays (A[i, j] at
-    ab[DIAGONAL_ROW + i - j, j]) of every band entry of block-diagonal band matrices of
-    the given sizes."""
-    rows, cols, take = [], [], []
-    start, flat = 0, 0
-    k = HALF_BANDWIDTH
-    for n in sizes:
-        i, o = np.meshgrid(np.arange(n), np.arange(-k, k + 1), indexing="ij")
-        j = i + o
-        ok = (j >= 0) & (j < n)
-        i, j = i[ok], j[ok]
-        rows.append(start + i)
-        cols.append(start + j)
-        take.append(flat + (DIAGONAL_ROW + i - j) * n + j)
-        start += n
-        flat += (3 * k + 1) * n
-    return np.concatenate(rows), np.concatenate(cols), np.concatenate(take)
