@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step,contacts] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,7 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step", "contacts")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -90,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
         # one card's Newton iteration: the compiled step against the NumPy path
         from . import step_cost
         step_cost.report(out, quick=args.quick)
+    if "contacts" in args.only:
+        # the paper's contact beside the barrier contact on a pile of the deck
+        from . import contact_methods
+        contact_methods.report(out, quick=args.quick)
     rep.finish()
     return 0
 

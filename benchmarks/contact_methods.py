@@ -221,6 +221,35 @@ def write(out: Path, data: dict) -> None:
     plt.close(fig)
 
 
+def _print(data: dict) -> None:
+    for m in data["methods"]:
+        print(f"{m['method']:>18}: {m['wall_s']:7.2f} s wall, {m['linearisations']:6d} "
+              f"linearisations, {m['failed_steps']:3d} failed steps, deepest contact "
+              f"{m['deepest_contact_m']:.2e} m, kinetic energy {m['kinetic_energy_J']:.2e} J")
+    print(f"cards {data['methods'][1]['cards']}; largest centre difference "
+          f"{data['largest_centre_difference_lying_m']:.2e} m among those lying on the pile at "
+          f"the start, {data['largest_centre_difference_m']:.2e} m among all")
+
+
+def report(out: Path, quick: bool = False) -> dict | None:
+    """The ``contacts`` section of ``python -m benchmarks``: the 13-card suit's pile at
+    1.02 s for 50 steps (``quick``, about 30 s) or the 52-card deck's at 1.40 s for 300
+    (about 3 min); None, with a line saying so, where ipctk is not installed."""
+    try:
+        import ipctk  # noqa: F401
+    except ImportError:
+        print("contact methods: skipped, the barrier contact needs the ipc extra "
+              "(pip install -e '.[ipc]')")
+        return None
+    folder = Path(out) / "contact-methods"
+    cards, at, steps = (13, 1.02, 50) if quick else (52, 1.40, 300)
+    data = compare(make_snapshot(cards, at, folder), steps)
+    print(f"contact methods, the pile of the {cards}-card deck at {at} s, {steps} flight steps:")
+    _print(data)
+    write(folder, data)
+    return data
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.contact_methods",
                                  description=__doc__.split("\n\n")[0])
@@ -236,13 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     path = args.snapshot or make_snapshot(args.cards, args.at, out)
     data = compare(path, args.steps)
-    for m in data["methods"]:
-        print(f"{m['method']:>18}: {m['wall_s']:7.2f} s wall, {m['linearisations']:6d} "
-              f"linearisations, {m['failed_steps']:3d} failed steps, deepest contact "
-              f"{m['deepest_contact_m']:.2e} m, kinetic energy {m['kinetic_energy_J']:.2e} J")
-    print(f"cards {data['methods'][1]['cards']}; largest centre difference "
-          f"{data['largest_centre_difference_lying_m']:.2e} m among those lying on the pile at "
-          f"the start, {data['largest_centre_difference_m']:.2e} m among all")
+    _print(data)
     write(out, data)
     return 0
 
