@@ -14,15 +14,16 @@ every point-edge pair closer than ``dhat`` beyond the contact thickness (IPC eq.
 squared distances offset by the toolkit's ``dmin``: two mid-lines stay a card thickness
 apart), kappa its stiffness (set from the force a node carries, :func:`barrier_stiffness`)
 and D the lagged smoothed Coulomb dissipation potential (IPC sec. 5: normal forces and
-tangent bases from the step's start, the stick/slip switch smoothed over ``eps_v``). There are no active sets and no passes: a contact is a smooth
-term that is on within ``dhat`` and off beyond it. Each Newton step is cut back to what
-continuous collision detection allows (no step of the iteration passes a node through a
-face: IPC sec. 4.3) and then backtracked on the residual.
+tangent bases from the step's start, the stick/slip switch smoothed over ``eps_v``).
+There are no active sets and no passes: a contact is a smooth term that is on within
+``dhat`` and off beyond it. Each Newton step is cut back to what continuous collision
+detection allows (no step of the iteration passes a node through a face: IPC sec. 4.3)
+and then backtracked on the residual, or else on the step's incremental potential.
 
-This is the peer the report and ``benchmarks/contact_methods.py`` lay beside the paper's
-mass-modification contact (:mod:`debspring.spring.contact_solver`); it is not a
-:class:`~debspring.spring.contact_solver.ContactSolver` of the scene yet (no energy books,
-no hand, no thumb).
+This is the peer that ``benchmarks/contact_methods.py`` lays beside the paper's
+mass-modification contact (:mod:`debspring.spring.contact_solver`) on a pile of the deck;
+it is not a :class:`~debspring.spring.contact_solver.ContactSolver` of the scene yet (no
+energy books, no hand, no thumb, no sleeping: docs/deck/README.md lists what that needs).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 from numpy.typing import NDArray
 
+from . import checks
 from .banded import block_band_pattern
 from .constraints import Constraints
 from .system import State, System
@@ -77,6 +79,14 @@ class BarrierSettings:
     friction: float = 0.3
     eps_v: float = 1e-3
     max_iterations: int = 60
+
+    def __post_init__(self) -> None:
+        checks.positive("dhat", self.dhat)
+        checks.nonnegative("stiffness", self.stiffness)
+        checks.positive("weight", self.weight)
+        checks.nonnegative("friction", self.friction)
+        checks.positive("eps_v", self.eps_v)
+        checks.integer_at_least("max_iterations", self.max_iterations, 1)
 
 
 def barrier_stiffness(dhat: float, thickness: float, force: float) -> float:
@@ -147,7 +157,7 @@ class BarrierStep:
         self.drag = drag
         ipc = _ipctk()
         self.ipc, self.integrator, self.systems = ipc, integrator, systems
-        self.settings, self.thickness = settings, thickness
+        self.settings, self.thickness = settings, checks.positive("thickness", thickness)
         self.n_nodes = [s.beam.n_nodes for s in systems]
         self.statics = [np.asarray(p, float) for p in statics]
         sizes = self.n_nodes + [len(p) for p in self.statics]

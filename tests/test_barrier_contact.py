@@ -62,6 +62,14 @@ def test_stiffness_gives_the_asked_force_at_half_dhat():
     assert kappa * abs(db) * 2.0 * d == pytest.approx(force, rel=1e-9)
 
 
+@pytest.mark.parametrize("field, value", [("dhat", 0.0), ("dhat", -1e-5), ("weight", 0.0),
+                                          ("friction", -0.1), ("eps_v", 0.0),
+                                          ("max_iterations", 0), ("stiffness", -1.0)])
+def test_bad_settings_name_the_parameter(field, value):
+    with pytest.raises(ValueError, match=field):
+        BarrierSettings(**{field: value})
+
+
 def test_card_at_rest_on_the_floor_carries_its_weight():
     beam = _beam()
     step = _stepper(beam, (0.0, -G))
