@@ -19,7 +19,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import convergence, energy, frequencies, pareto, scene_convergence, shapes, stability
+from . import (contact_methods, convergence, energy, frequencies, pareto, scene_convergence,
+               shapes, stability)
 from . import plate
 from . import executor
 from .results import LEVELS, Check, Section, format_value, write_csv
@@ -45,6 +46,7 @@ COMPARISONS: tuple[Comparison, ...] = (
     Comparison("scene_convergence", "7. The card spring scene by node count and step",
                scene_convergence.run),
     Comparison("plate", "8. Plate model", plate.run),
+    Comparison("contact_methods", "9. Contact methods side by side", contact_methods.run),
 )
 
 #: Tables longer than this are linked as CSV with only their first rows shown.
@@ -145,10 +147,12 @@ def build_report(out_dir: str | os.PathLike, level: str = "quick",
 
 def _unevaluated(sections: list[Section], tolerances: Tolerances,
                  only: Sequence[str] | None) -> list[str]:
-    """Tolerance keys no check used (restricted to the sections run)."""
+    """Tolerance keys no check used (restricted to the sections run; a key a section
+    skipped for an absent optional dependency, saying so, is not missing)."""
     used = {c.key for s in sections for c in s.checks}
+    skipped = {k for s in sections for k in s.skipped}
     ran = {s.key for s in sections}
-    return [k for k in tolerances.keys() if k not in used and
+    return [k for k in tolerances.keys() if k not in used and k not in skipped and
             (only is None or k.split(".")[0] in ran)]
 
 

@@ -89,6 +89,9 @@ class Section:
         Set when the comparison failed to compute; the report marks it failed.
     wall_time : float
         Seconds it took.
+    skipped : list of str
+        Tolerance keys it did not evaluate because an optional dependency is absent (the
+        section's text says which); they are not counted as unevaluated.
     """
 
     key: str
@@ -101,6 +104,7 @@ class Section:
     vtk: list[Path] = field(default_factory=list)
     error: str | None = None
     wall_time: float = 0.0
+    skipped: list[str] = field(default_factory=list)
 
     def add_table(self, name: str, caption: str, columns: Sequence[str],
                   rows: Sequence[Sequence[Any]]) -> Table:
