@@ -134,12 +134,12 @@ def run_barrier(path: str, steps: int) -> dict:
             walls.append(time.perf_counter() - tic)
     for c, s in zip(cards, states):
         c.state = State(s.t, s.positions, s.velocities)
-    depth = max(0.0, -stats.min_gap - BAND) if np.isfinite(stats.min_gap) else 0.0
-    out = _summary("barrier", deck, members, walls, count.n, failed, BAND - stats.min_gap
-                   if np.isfinite(stats.min_gap) else 0.0)
+    # min_gap is measured from the band's inner edge, the thickness less BAND
+    gap = stats.min_gap if np.isfinite(stats.min_gap) else BAND
+    out = _summary("barrier", deck, members, walls, count.n, failed, BAND - gap)
     out["newton_iterations"] = stats.iterations
     out["line_search_cuts"] = stats.cuts
-    out["beyond_band_m"] = depth
+    out["beyond_band_m"] = max(0.0, -gap)      # 0 unless the barrier was breached
     return out
 
 
