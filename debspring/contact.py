@@ -50,7 +50,6 @@ from .obstacles import (CLEAR_SLACK, HalfPlane, Obstacle, Polyline, PolynomialCu
 Array = NDArray[np.float64]
 
 
-
 @dataclass
 class NodeContacts:
     """Per-node state of one card against one obstacle.

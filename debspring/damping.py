@@ -71,12 +71,12 @@ def axial_dashpots(beam: DiscreteBeam, positions: Array, velocities: Array,
     stiff : (N-1, 4, 4) d grad / dq in N/m, from the turning of the edge direction,
         dt/de = (I - t t^T) / l, or None.
 
-    Compiled by :mod:`debspring.kernels` where numba is available (a few dozen NumPy
+    Compiled by :mod:`debspring.dashpot_kernels` where numba is available (a few dozen NumPy
     operations cost more than the arithmetic at card sizes: ~38 us against ~2 us at 25
     nodes); :func:`_axial_dashpots_numpy` is the reference.
     """
     compiled = dashpot_kernels.axial_dashpots(positions, velocities, beam.rest_lengths,
-                                      beta * beam.card.EA, bool(jacobians))
+                                              beta * beam.card.EA, bool(jacobians))
     if compiled is not None:
         return compiled
     return _axial_dashpots_numpy(beam, positions, velocities, beta, jacobians)
@@ -123,12 +123,12 @@ def bending_dashpots(beam: DiscreteBeam, positions: Array, velocities: Array,
     stiff : (N-2, 6, 6) d grad / dq = c (grad(kappa) (H v)^T + kappa_dot H) in N/m, H the
         Hessian of kappa, or None.
 
-    Compiled by :mod:`debspring.kernels` where numba is available;
+    Compiled by :mod:`debspring.dashpot_kernels` where numba is available;
     :func:`_bending_dashpots_numpy` is the reference.
     """
     compiled = dashpot_kernels.bending_dashpots(positions, velocities, beam._voronoi_interior,
-                                        beta * beam.card.EI, beam.curvature_measure,
-                                        bool(jacobians))
+                                                beta * beam.card.EI, beam.curvature_measure,
+                                                bool(jacobians))
     if compiled is not None:
         return compiled
     return _bending_dashpots_numpy(beam, positions, velocities, beta, jacobians)
