@@ -38,9 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Contact band, m: mid-lines may come this much closer than a card thickness (the
-#: scene's card contacts end at most 5e-6 m deep, its checks allow 1e-5).
-BAND = 1e-5
+from debspring.barrier_contact import CONTACT_BAND as BAND
+from validation.contact_methods import Linearisations
 
 
 def _load(path: str):
@@ -53,27 +52,6 @@ def pile_of(deck) -> list[int]:
     return [c.index for c in deck.cards if c.moving and c.landed]
 
 
-class _Count:
-    """Counts StepProblem.linearise calls while active."""
-
-    def __init__(self) -> None:
-        from debspring import step_problem
-        self.cls, self.n = step_problem.StepProblem, 0
-        self.orig = self.cls.linearise
-
-    def __enter__(self):
-        counter = self
-
-        def linearise(problem, x):
-            counter.n += 1
-            return counter.orig(problem, x)
-        self.cls.linearise = linearise
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.cls.linearise = self.orig
-
-
 def run_mass_modification(path: str, steps: int) -> dict:
     """The scene's cluster step on the pile of the snapshot at ``path``."""
     scheduler, _ = _load(path)
@@ -81,7 +59,7 @@ def run_mass_modification(path: str, steps: int) -> dict:
     members = set(pile_of(deck))
     dt = scheduler.world.scene.flight.dt
     walls, failed = [], 0
-    with _Count() as count:
+    with Linearisations() as count:
         for _ in range(steps):
             tic = time.perf_counter()
             before = sum(deck.stats.get("halvings", {}).values())
@@ -99,7 +77,7 @@ def run_mass_modification(path: str, steps: int) -> dict:
 
 def run_barrier(path: str, steps: int) -> dict:
     """The barrier contact on the pile of the snapshot at ``path``."""
-    from debspring.barrier_contact import BarrierSettings, BarrierStats, BarrierStep
+    from debspring.barrier_contact import BarrierSettings, BarrierStats, BarrierStep, floor_line
     from debspring.spring.deck import REST
     from debspring.spring.world import boxes, near
     from debspring.system import State, System
@@ -110,8 +88,7 @@ def run_barrier(path: str, steps: int) -> dict:
     h_c = world.contact_thickness
     dmin = h_c - BAND
     # the floor: a node on it sits at ground + h/2, the scene's contact height
-    y = sc.flight.ground_height + 0.5 * world.thickness - dmin - 1e-9
-    floor = np.array([[-10.0, y], [10.0, y]])
+    floor = floor_line(sc.flight.ground_height + 0.5 * world.thickness, dmin)
     cards = [deck.cards[k] for k in members]
     lo, hi = boxes([c.state.positions for c in cards])
     still = [o.state.positions for o in deck.cards
@@ -126,7 +103,7 @@ def run_barrier(path: str, steps: int) -> dict:
     dt = sc.flight.dt
     stats = BarrierStats()
     walls, failed = [], 0
-    with _Count() as count:
+    with Linearisations() as count:
         for _ in range(steps):
             tic = time.perf_counter()
             states, f = _halving(step, states, dt, stats, 0)

@@ -42,6 +42,19 @@ from .system import State, System
 
 Array = NDArray[np.float64]
 
+#: Contact band of the comparisons with the paper's contact, m: mid-lines may come this
+#: much closer than a card thickness and no closer (the paper's card contacts end at most
+#: 5e-6 m deep, its checks allow 1e-5).
+CONTACT_BAND = 1e-5
+
+
+def floor_line(contact_height: float, thickness: float) -> Array:
+    """The floor as a still polyline (2, 2), m, for a BarrierStep keeping ``thickness``
+    (m): a node resting on it sits at ``contact_height`` (m) or up to dhat above, never
+    below (1e-9 m of slack keeps a node lying exactly there feasible)."""
+    y = contact_height - thickness - 1e-9
+    return np.array([[-10.0, y], [10.0, y]])
+
 
 def _ipctk():
     try:

@@ -31,8 +31,6 @@ from .tolerances import Tolerances
 
 #: Drop height of the upper card's mid-line above its resting place, m.
 DROP = 5e-3
-#: Contact band of the barrier, m (as in benchmarks/contact_methods.py).
-BAND = 1e-5
 #: Steps at most (flight dt 1 ms): the card falls 5 mm in 32 ms and rests within 0.1 s.
 MAX_STEPS = 600
 
@@ -44,8 +42,9 @@ def _scene():
         output={"render": False, "progress": False})
 
 
-class _Linearisations:
-    """Counts StepProblem.linearise calls while active."""
+class Linearisations:
+    """Counts StepProblem.linearise calls while active (``n``): the Newton work of either
+    contact method, which both spend through the cards' own step problems."""
 
     def __enter__(self):
         from debspring import step_problem
@@ -96,7 +95,7 @@ def drop_mass_modification() -> dict:
     scheduler, events = sim.engine(deck, {})
     deepest, steps = 0.0, 0
     tic = time.perf_counter()
-    with _Linearisations() as count:
+    with Linearisations() as count:
         while falling.phase != REST and steps < MAX_STEPS:
             scheduler.advance(scheduler.dt())
             events.update(deck.time)
@@ -114,15 +113,16 @@ def drop_mass_modification() -> dict:
 def drop_barrier() -> dict:
     """The same drop through the barrier contact (the figures of
     :func:`drop_mass_modification`)."""
-    from debspring.barrier_contact import BarrierSettings, BarrierStats, BarrierStep
+    from debspring.barrier_contact import (CONTACT_BAND, BarrierSettings, BarrierStats,
+                                           BarrierStep, floor_line)
     from debspring.spring.budget import make_scheme
     from debspring.spring.world import World
     from debspring.system import State, System
     scene = _scene()
     w = World(scene)
     lower, upper, floor, h = _cards(w)
-    dmin = h - BAND
-    ground = np.array([[-10.0, floor - dmin - 1e-9], [10.0, floor - dmin - 1e-9]])
+    dmin = h - CONTACT_BAND
+    ground = floor_line(floor, dmin)
     system = System(w.beam, w.forces(None, 0.0))
     step = BarrierStep(make_scheme(scene.model.landing_integrator, scene.model).integrator,
                        [system, system], [ground], dmin,
@@ -133,7 +133,7 @@ def drop_barrier() -> dict:
     dt, still_for, steps = scene.flight.dt, 0.0, 0
     stats = BarrierStats()
     tic = time.perf_counter()
-    with _Linearisations() as count:
+    with Linearisations() as count:
         while steps < MAX_STEPS and still_for < scene.flight.sleep_time - 1e-12:
             states = step.step(states, dt, stats)
             steps += 1
@@ -145,7 +145,7 @@ def drop_barrier() -> dict:
     wall = time.perf_counter() - tic
     q_low, q_up = states[0].positions, states[1].positions
     return {"method": "barrier", "at_rest": still_for >= scene.flight.sleep_time - 1e-12,
-            "steps": steps, "deepest_m": -stats.min_gap + BAND,
+            "steps": steps, "deepest_m": -stats.min_gap + CONTACT_BAND,
             "rest_gap_m": float(np.mean(q_up[:, 1] - q_low[:, 1])) - h,
             "lower_rest_error_m": float(np.max(np.abs(q_low[:, 1] - floor))),
             "linearisations": count.n, "wall_s": wall}
@@ -157,7 +157,7 @@ def run(section: Section, level: str, tolerances: Tolerances) -> None:
         f"from {DROP * 1e3:.0f} mm in still air. The paper's contact (mass modification, "
         "card-card rows, active-set passes; the lower card asleep, a still partner) and the "
         "barrier contact (IPC through ipctk: one Newton solve a step, no passes; both cards "
-        f"moving; a contact band of {BAND * 1e6:.0f} um) start from the same states and step "
+        "moving; a contact band of 10 um) start from the same states and step "
         "at the scene's flight step until the dropped card is at rest. The closed form: at "
         "rest it lies one contact thickness h above the lower card, and that one on the "
         "floor. Linearisations and wall times are shown, not checked (speed is the "
