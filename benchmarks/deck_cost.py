@@ -6,8 +6,10 @@ world step: time s, wall s, cards awake, asleep, landed), ``deck_cost.png`` (the
 wall time against time with the cards landed, and against the cards awake) and
 ``deck_cost.json`` (the run's figures: wall time, slept card-steps, unresolved steps,
 active-set passes per step attempt (of the step, and of each card in it),
-penetrations, energy closure, the fitted cost per awake card, the halved steps by why). With sleeping, a step costs
-what its moving cards cost: flat in the cards landed, growing with the cards awake.
+penetrations, energy closure, the fitted cost per awake card, the halved steps by why, and
+``cluster_steps``: the wall time of the cluster steps by what their cards do and how the
+try ended, from :class:`ClusterTimes`). With sleeping, a step costs what its moving cards
+cost: flat in the cards landed, growing with the cards awake.
 
 ``--snapshot-window T0 T1`` also pickles the run's stepping machinery after every world
 step that ends between T0 and T1 s (``DIR/snapshots/step-<t>.pkl``), so that a slow or
@@ -25,6 +27,54 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+def cluster_kind(cards) -> str:
+    """What a cluster's cards do: ``release`` (a card in the release or the hand), ``air``
+    (none has landed), ``pile`` (all have landed) or ``landing`` (some have)."""
+    from debspring.spring.deck import HELD, RELEASE
+    if any(c.phase in (RELEASE, HELD) for c in cards):
+        return "release"
+    landed = [c.landed for c in cards]
+    return "pile" if all(landed) else "landing" if any(landed) else "air"
+
+
+class ClusterTimes:
+    """Times every try of a cluster step (the scheduler's ``stepper.take``) by the
+    cluster's kind (:func:`cluster_kind`), its size, and how the try ended: ``first``
+    (a world step's first try went through), ``halved`` (a sub-step of a halved step went
+    through) or ``failed`` (the try was halved, its time lost). Picklable, so that
+    snapshots of the machinery keep working."""
+
+    def __init__(self, stepper) -> None:
+        self.take_step, self.deck = stepper.take, stepper.deck
+        self.table: dict[str, list] = {}
+
+    def __call__(self, members: set[int], dt: float, depth: int) -> None:
+        from debspring.errors import ConvergenceError
+        n = len(members)
+        size = "1" if n == 1 else "2-4" if n <= 4 else "5-9" if n <= 9 else "10+"
+        kind = cluster_kind([self.deck.cards[k] for k in members])
+        end = "failed"
+        tic = time.perf_counter()
+        try:
+            self.take_step(members, dt, depth)
+            end = "first" if depth == 0 else "halved"
+        except ConvergenceError:
+            raise
+        finally:
+            row = self.table.setdefault(f"{kind} {size} {end}", [0, 0.0])
+            row[0] += 1
+            row[1] += time.perf_counter() - tic
+
+    def figures(self) -> dict:
+        """``{"kind size end": {"tries": n, "wall_s": s}}``, the most costly first, and the
+        share of the timed wall in failed tries and in halved sub-steps."""
+        rows = sorted(self.table.items(), key=lambda kv: -kv[1][1])
+        total = sum(v[1] for _, v in rows) or 1.0
+        share = {end: sum(v[1] for k, v in rows if k.endswith(end)) / total
+                 for end in ("first", "halved", "failed")}
+        return {"share": share, "by_kind": {k: {"tries": v[0], "wall_s": v[1]} for k, v in rows}}
 
 
 def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | None = None,
@@ -48,6 +98,7 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
         spring.save(deck.time)
 
     spring.step_callback = on_step
+    spring.timing = True
     t0 = time.perf_counter()
     res = spring.run()
     wall = time.perf_counter() - t0
@@ -72,6 +123,7 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
         "passes_per_card_solve": spring.stats.get("card_passes", 0) / max(
             spring.stats.get("card_solves", 0), 1),
         "halvings": dict(sorted(spring.stats.get("halvings", {}).items(), key=lambda kv: -kv[1])),
+        "cluster_steps": spring.times.figures() if spring.times is not None else {},
     }
     return {"figures": figures, "table": table}
 
@@ -85,11 +137,15 @@ def _snapshots_class():
         def __init__(self, scene, folder: Path | None, window: tuple[float, float], **kw) -> None:
             super().__init__(scene, **kw)
             self.folder, self.window, self.machinery = folder, window, None
+            self.timing, self.times = False, None
             if folder is not None:
                 folder.mkdir(parents=True, exist_ok=True)
 
         def engine(self, deck, frozen):
             self.machinery = super().engine(deck, frozen)
+            if self.timing:
+                stepper = self.machinery[0].stepper
+                self.times = stepper.take = ClusterTimes(stepper)
             return self.machinery
 
         def save(self, t: float) -> None:

@@ -268,8 +268,8 @@ class ReleaseConfig:
 class FlightConfig:
     """[flight] Phase III: flight, landing, sliding, rest.
 
-    dt (s, 1e-3): the step in flight; close to another card the step shrinks so no node
-    moves more than half a contact thickness in one step.
+    dt (s, 1e-3): the step in flight; a cluster's step that fails one of its checks is
+    halved, up to 6 times (:mod:`debspring.spring.step`).
     gravity (m/s^2, 9.81); air_density (kg/m^3, 1.2); drag_coefficient (-, 1.0):
     node-local quadratic drag -1/2 rho C_d A_i |v| v with A_i the node's share of the
     card face (an orientation-averaged flat plate, C_d ~1.2 broadside, ~0 edgewise).

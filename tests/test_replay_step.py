@@ -31,3 +31,15 @@ def test_a_snapshot_replays_to_the_next_one_to_the_bit(tmp_path):
     for mine, theirs in zip(deck.cards, recorded.cards, strict=True):
         assert np.array_equal(mine.state.positions, theirs.state.positions)
         assert np.array_equal(mine.state.velocities, theirs.state.velocities)
+
+
+def test_cluster_times_count_what_the_scheduler_counts():
+    # two cards to 0.35 s: releases, flight and a landing, with halved steps. The timing
+    # wrapper sees every try; its failed tries are the scheduler's halvings, counted apart
+    timed = deck_cost.run(n_cards=2, max_time=0.35)["figures"]
+    steps = timed["cluster_steps"]
+    failed = sum(v["tries"] for k, v in steps["by_kind"].items() if k.endswith("failed"))
+    assert failed == sum(timed["halvings"].values()) > 0
+    assert {k.split()[0] for k in steps["by_kind"]} <= {"release", "air", "landing", "pile"}
+    assert abs(sum(steps["share"].values()) - 1.0) < 1e-12
+    assert sum(v["wall_s"] for v in steps["by_kind"].values()) <= timed["wall_time_s"]
