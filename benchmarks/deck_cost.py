@@ -113,6 +113,7 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
         "at_rest": sum(c["rest_time"] is not None for c in s["cards"]),
         "card_steps": res.card_steps, "slept_card_steps": res.slept_card_steps,
         "unresolved_steps": res.unresolved_steps, "deep_contact_steps": res.deep_contact_steps,
+        "forced_steps": res.forced_steps,
         "max_card_penetration_m": res.max_card_penetration,
         "max_ground_penetration_m": res.max_ground_penetration,
         "energy_closure": res.energy_closure,

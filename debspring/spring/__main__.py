@@ -32,6 +32,7 @@ def bench(argv: list[str] | None = None) -> int:
         "landed": sum(c["first_ground_time"] is not None for c in cards),
         "at_rest": sum(c["rest_time"] is not None for c in cards),
         "unresolved_steps": res.unresolved_steps, "deep_contact_steps": res.deep_contact_steps,
+        "forced_steps": res.forced_steps,
         "card_steps": res.card_steps, "slept_card_steps": res.slept_card_steps,
         "energy_closure": res.energy_closure,
         "max_ground_penetration_m": res.max_ground_penetration,

@@ -105,7 +105,7 @@ class Deck:
     links: coupling.CardContacts = field(default_factory=coupling.CardContacts.empty)
     time: float = 0.0
     stats: dict[str, float] = field(default_factory=lambda: {
-        "steps": 0, "unresolved": 0, "deep": 0, "pen_ground": 0.0, "pen_card": 0.0,
+        "steps": 0, "unresolved": 0, "deep": 0, "forced": 0, "pen_ground": 0.0, "pen_card": 0.0,
         "card_steps": 0, "slept": 0, "solves": 0, "card_solves": 0,
         "passes": 0, "card_passes": 0})
 

@@ -80,5 +80,6 @@ class Recorder:
                             phase_one, np.array(self.energy_t), np.array(self.energy),
                             s["pen_ground"], s["pen_card"], int(s["steps"]), status, message,
                             unresolved_steps=int(s["unresolved"]), deep_contact_steps=int(s["deep"]),
+                            forced_steps=int(s.get("forced", 0)),  # old snapshots lack it
                             card_steps=int(s["card_steps"]), slept_card_steps=int(s["slept"]),
                             phase=phase)

@@ -146,6 +146,8 @@ class SpringResult:
     unresolved_steps : steps that ended at the cap of active-set passes.
     deep_contact_steps : steps whose card contact ended deeper than CONTACT_TOLERANCE even
         at the smallest step (kept; their depth is in max_card_penetration).
+    forced_steps : steps kept at the smallest step although implicit Euler or the card
+        contacts made energy in them beyond the checks' slack (the energy is in the books).
     card_steps, slept_card_steps : card-steps of the world steps after the first release,
         all and those of sleeping cards (which cost nothing).
     extras : further sections of the summary (error estimates, the chosen resolution).
@@ -167,6 +169,7 @@ class SpringResult:
     wall_time: float = 0.0
     unresolved_steps: int = 0
     deep_contact_steps: int = 0
+    forced_steps: int = 0
     card_steps: int = 0
     slept_card_steps: int = 0
     phase: str = ""
@@ -196,6 +199,7 @@ class SpringResult:
             "max_card_penetration_m": self.max_card_penetration,
             "unresolved_steps": self.unresolved_steps,
             "deep_contact_steps": self.deep_contact_steps,
+            "forced_steps": self.forced_steps,
             "card_steps": self.card_steps, "slept_card_steps": self.slept_card_steps,
             "phase": self.phase,
             "input_work_J": self.input_work, "energy_closure": self.energy_closure,

@@ -15,7 +15,9 @@ It is then accepted, or halved (a ConvergenceError the scheduler catches) where
 * a card-card contact ends deeper than CONTACT_TOLERANCE (or, where it started deeper,
   deeper than at its start: halving does not change a depth that other rows squeeze in).
 
-At the smallest step (MAX_HALVINGS) the run goes on and the step is counted.
+At the smallest step (MAX_HALVINGS) the run goes on and the step is counted: as
+unresolved, deep, or forced (it makes energy by the implicit Euler or the card-contact
+check).
 """
 
 from __future__ import annotations
@@ -155,15 +157,22 @@ class ClusterStep:
         curvature = {c.index: self.books.curvature_term(c.state.positions,
                                                          out.trials[c.index].state.positions)
                      for c in moving if not out.trials[c.index].scheme.midpoint}
+        forced = False
         for k, term in curvature.items():
-            if term < -IE_ENERGY_SLACK and not last:
-                raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
-                                       time=t, dt=dt, residual=-term)
+            if term < -IE_ENERGY_SLACK:
+                if not last:
+                    raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
+                                           time=t, dt=dt, residual=-term)
+                forced = True
         work = self.books.contact_work(moving, out.trials, dt)
         made = sum(sum(w) for w in work.values())
-        if made > CONTACT_ENERGY_SLACK and not last:
-            raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
-                                   time=t, dt=dt, residual=made)
+        if made > CONTACT_ENERGY_SLACK:
+            if not last:
+                raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
+                                       time=t, dt=dt, residual=made)
+            forced = True
+        # kept at the smallest step although it makes energy: counted, as deep steps are
+        self.deck.stats["forced"] += int(forced)
         deepest = coupling.depth(out.links, q1, self.h_c)
         if deepest > max(CONTACT_TOLERANCE, start_depth + DEEPER):
             if not last:
