@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from . import checks
+from . import checks, study_cache
+from .study_cache import cache_directory  # noqa: F401  (the public name it had here)
 from .richardson import Extrapolation, extrapolate
 from .scene import Scene
 
@@ -232,39 +233,23 @@ def run_study(scene: Scene, node_levels: tuple[int, ...] = NODE_LEVELS,
 
 # ----------------------------------------------------------------------------- the cache
 
-def cache_directory(cache_dir: str | os.PathLike | None = None) -> Path:
-    """The study cache: ``cache_dir``, else $DEBSPRING_CACHE, else $XDG_CACHE_HOME/debspring
-    or ~/.cache/debspring."""
-    if cache_dir is not None:
-        return Path(cache_dir)
-    if os.environ.get("DEBSPRING_CACHE"):
-        return Path(os.environ["DEBSPRING_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "debspring"
-
-
-def _study_path(directory: Path, study: Study) -> Path:
-    base = f"n{study.base_nodes}-r{study.base_release_dt:.6g}-f{study.base_flight_dt:.6g}"
-    return directory / f"study-{study.key}-{base}.json"
+def _study_name(study: Study) -> str:
+    return (f"study-{study.key}-n{study.base_nodes}-r{study.base_release_dt:.6g}"
+            f"-f{study.base_flight_dt:.6g}.json")
 
 
 def save_study(study: Study, cache_dir: str | os.PathLike | None = None) -> Path:
-    """Write ``study`` into the cache; returns the file."""
-    directory = cache_directory(cache_dir)
-    directory.mkdir(parents=True, exist_ok=True)
-    path = _study_path(directory, study)
-    path.write_text(study.to_json())
-    return path
+    """Write ``study`` into the cache (:mod:`debspring.study_cache`); returns the file."""
+    return study_cache.write(cache_dir, _study_name(study), study.to_json())
 
 
 def cached_studies(scene: Scene, cache_dir: str | os.PathLike | None = None) -> list[Study]:
     """Every cached study of the scene's physical parameters (unreadable files skipped)."""
-    directory = cache_directory(cache_dir)
     out = []
-    for path in sorted(directory.glob(f"study-{physical_key(scene)}-*.json")):
+    for text in study_cache.texts(cache_dir, f"study-{physical_key(scene)}-*.json"):
         try:
-            out.append(Study.from_json(path.read_text()))
-        except (OSError, ValueError, TypeError):
+            out.append(Study.from_json(text))
+        except (ValueError, TypeError):
             continue
     return out
 
