@@ -51,17 +51,14 @@ class ClusterTimes:
         self.table: dict[str, list] = {}
 
     def __call__(self, members: set[int], dt: float, depth: int) -> None:
-        from debspring.errors import ConvergenceError
         n = len(members)
         size = "1" if n == 1 else "2-4" if n <= 4 else "5-9" if n <= 9 else "10+"
         kind = cluster_kind([self.deck.cards[k] for k in members])
-        end = "failed"
+        end = "failed"          # unless the try goes through (a ConvergenceError: halved)
         tic = time.perf_counter()
         try:
             self.take_step(members, dt, depth)
             end = "first" if depth == 0 else "halved"
-        except ConvergenceError:
-            raise
         finally:
             row = self.table.setdefault(f"{kind} {size} {end}", [0, 0.0])
             row[0] += 1
