@@ -81,7 +81,6 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
     ``window`` (s); ``max_time``: the scene's flight.max_time (s after the first release),
     to stop early."""
     from debspring import load_scene
-    from debspring.spring import CardSpring
     flight = {} if max_time is None else {"max_time": max_time}
     scene = load_scene("default").replace(deck={"n_cards": n_cards}, flight=flight,
                                           output={"render": False, "progress": False})
