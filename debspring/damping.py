@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from . import checks, dashpot_kernels, energies
 from .beam import DiscreteBeam, ElasticState
-from .integrators import EnergyMidpoint, ImplicitEuler, Integrator
+from .integrators import EnergyMidpoint, ImplicitEuler, Integrator, InvariantEuler
 from .newton import NewtonOptions
 
 Array = NDArray[np.float64]
@@ -227,15 +227,22 @@ class DampedImplicitEuler(_Dashpots, ImplicitEuler):
     """Implicit Euler with dashpots."""
 
 
+class DampedInvariantEuler(_Dashpots, InvariantEuler):
+    """Invariant Euler (:mod:`debspring.invariant_euler`) with dashpots."""
+
+
+_DAMPED = {"energy-midpoint": DampedEnergyMidpoint, "implicit-euler": DampedImplicitEuler,
+           "invariant-euler": DampedInvariantEuler}
+
+
 def make_damped_integrator(name: str, beta_r: float, newton_options: NewtonOptions | None = None,
                            max_halvings: int = 6, beta_bend: float = 0.0) -> Integrator:
-    """``"energy-midpoint"`` or ``"implicit-euler"`` with edge dashpots of ``beta_r`` (s)
-    and bending dashpots of ``beta_bend`` (s)."""
-    checks.choice("integrator", name, ("energy-midpoint", "implicit-euler"))
+    """``"energy-midpoint"``, ``"implicit-euler"`` or ``"invariant-euler"`` with edge
+    dashpots of ``beta_r`` (s) and bending dashpots of ``beta_bend`` (s)."""
+    checks.choice("integrator", name, tuple(_DAMPED))
     beta_r = checks.nonnegative("axial_damping", beta_r)
     beta_bend = checks.nonnegative("bending_damping", beta_bend)
-    cls = DampedEnergyMidpoint if name == "energy-midpoint" else DampedImplicitEuler
-    integ = cls(newton_options, max_halvings)
+    integ = _DAMPED[name](newton_options, max_halvings)
     integ.beta_r = beta_r
     integ.beta_b = beta_bend
     return integ

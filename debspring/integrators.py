@@ -10,6 +10,8 @@ with q_eval = q_base + beta h v1 and v_eval = v_base + theta v1:
 
 * implicit Euler (the paper's scheme; Hairer & Wanner 1996, IV.3):
   v_pred = v0, gamma = 1, q_eval = q1 = q0 + h v1;
+* invariant Euler: implicit Euler with each edge's tension at the step's end taken along
+  the mid edge (:mod:`debspring.invariant_euler`), so that stretching never makes energy;
 * implicit midpoint (symplectic, conserves quadratic invariants; Hairer, Lubich & Wanner
   2006, ch. VI.3): force at q0 + h(v0 + v1)/4 and (v0 + v1)/2, then q1 = q0 + h(v0 + v1)/2;
   its energy drifts, even blows up, with the stiff nonlinear axial springs of a card;
@@ -35,7 +37,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks, step_kernel
+from . import checks, invariant_euler, step_kernel
 from .beam import DiscreteBeam
 from .constraints import Constraints
 from .errors import ConvergenceError
@@ -47,7 +49,8 @@ from .system import State, System
 Array = NDArray[np.float64]
 
 #: Names accepted by :func:`make_integrator`.
-INTEGRATORS = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2", "verlet")
+INTEGRATORS = ("implicit-euler", "invariant-euler", "implicit-midpoint", "energy-midpoint",
+               "bdf2", "verlet")
 
 
 class Integrator(ABC):
@@ -193,6 +196,21 @@ class ImplicitEuler(_Implicit):
         return Stencil(v0, 1.0, q0, 1.0, np.zeros_like(v0), 1.0, state.t + dt, q0, 1.0)
 
 
+class InvariantEuler(ImplicitEuler):
+    """Implicit Euler with the stretching force in the edge invariant |e|^2: first order,
+    L-stable, and no step makes energy through stretching, however far a card turns in it
+    (:mod:`debspring.invariant_euler`)."""
+
+    name = "invariant-euler"
+
+    def elastic_forces(self, beam, state: State, st: Stencil, dt: float):
+        at_end = invariant_euler.end_forces(beam, state.positions)
+        return lambda q_eval, v1, hessian: at_end(q_eval, hessian)
+
+    def card_forces(self, beam, state: State, st: Stencil, dt: float) -> CardForces | None:
+        return CardForces(beam, state.positions, step_kernel.END_INVARIANT)
+
+
 class ImplicitMidpoint(_Implicit):
     """Implicit midpoint: second order, symplectic, no numerical damping."""
 
@@ -273,7 +291,8 @@ class Verlet(Integrator):
         return StepResult(State(state.t + dt, q1, v1, None), reaction, 0), 0.0
 
 
-_SCHEMES = {cls.name: cls for cls in (ImplicitEuler, ImplicitMidpoint, EnergyMidpoint, BDF2, Verlet)}
+_SCHEMES = {cls.name: cls for cls in (ImplicitEuler, InvariantEuler, ImplicitMidpoint, EnergyMidpoint,
+                                      BDF2, Verlet)}
 
 
 def make_integrator(name: str, newton_options: NewtonOptions | None = None,

@@ -165,6 +165,27 @@ def _stretch_invariant_loop(e0, e1, rest, EA, hessian, energy, force, jac):
                         w * my * e1[e, 0], half + w * my * e1[e, 1])
 
 
+def _stretch_end_loop(e0, e1, rest, EA, hessian, energy, force, jac):
+    """The stretching forces of :mod:`debspring.invariant_euler` (the formulas are there):
+    the tension at e1 along the mid edge, its Jacobian d/dq1 and the energies at e1."""
+    for e in range(e0.shape[0]):
+        l0 = rest[e]
+        len1 = np.sqrt(e1[e, 0] * e1[e, 0] + e1[e, 1] * e1[e, 1])
+        strain = len1 / l0 - 1.0
+        energy[e] = 0.5 * EA * l0 * strain * strain
+        ratio = EA * strain / len1
+        mx, my = 0.5 * (e0[e, 0] + e1[e, 0]), 0.5 * (e0[e, 1] + e1[e, 1])
+        force[e, 0] = -ratio * mx
+        force[e, 1] = -ratio * my
+        force[e, 2] = ratio * mx
+        force[e, 3] = ratio * my
+        if hessian:
+            half = 0.5 * ratio
+            w = EA / (len1 * len1 * len1)
+            _edge_block(jac, e, half + w * mx * e1[e, 0], w * mx * e1[e, 1],
+                        w * my * e1[e, 0], half + w * my * e1[e, 1])
+
+
 def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian, tiny,
                    fs, js, fb, jb):
     """Both element discrete gradients between q0 and q1 in one compiled call; returns the
@@ -214,6 +235,7 @@ if COMPILED:
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
     _stretch_invariant_loop = numba.njit(cache=True)(_stretch_invariant_loop)
+    _stretch_end_loop = numba.njit(cache=True)(_stretch_end_loop)
     _midpoint_loop = numba.njit(cache=True)(_midpoint_loop)
     _drag_loop = numba.njit(cache=True)(_drag_loop)
 

@@ -37,8 +37,9 @@ from .banded import DIAGONAL_ROW, STORAGE_ROWS
 
 Array = NDArray[np.float64]
 
-#: The scheme's elastic forces: the energy gradient at q_eval, or the discrete gradient.
-EVALUATE, DISCRETE_GRADIENT = 0, 1
+#: The scheme's elastic forces: the energy gradient at q_eval, the discrete gradient, or
+#: the gradient at q_eval with the stretching in the invariant (:mod:`debspring.invariant_euler`).
+EVALUATE, DISCRETE_GRADIENT, END_INVARIANT = 0, 1, 2
 _EMPTY_BLOCKS = np.zeros((0, 2, 2))
 _EMPTY_ENERGIES = np.zeros(0)
 _TINY = 64.0 * np.finfo(float).eps   # the discrete gradient's round-off threshold
@@ -68,10 +69,13 @@ def _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hess
     """The scheme's elastic element forces into fs (E, 4), fb (E-1, 6) and, with
     ``hessian``, their Jacobians js, jb (the Hessians at q_eval, or twice the discrete
     gradient's Jacobian d/dq1, as :mod:`debspring.discrete_gradient` returns it)."""
-    if mode == EVALUATE:
+    if mode != DISCRETE_GRADIENT:
         edges = q_eval[1:] - q_eval[:-1]
         es, eb = np.empty(fs.shape[0]), np.empty(fb.shape[0])
-        kernels._stretch_loop(edges, rest, EA, hessian, es, fs, js)
+        if mode == EVALUATE:
+            kernels._stretch_loop(edges, rest, EA, hessian, es, fs, js)
+        else:
+            kernels._stretch_end_loop(q0[1:] - q0[:-1], edges, rest, EA, hessian, es, fs, js)
         kernels._bend_loop(edges, lv, EI, natural, measure, hessian, eb, fb, jb)
         return
     # (its us0 is not used: ub0 stands in, the type it was compiled for)
@@ -226,14 +230,17 @@ class CardForces:
     beam : the discrete beam (rest lengths m, EA N, EI N m^2).
     q0 : (N, 2) positions at the start of the step, m (used by the discrete gradient).
     mode : EVALUATE (the energy gradient at q_eval: implicit Euler, midpoint, BDF2) or
-        DISCRETE_GRADIENT (from q0 to q1: the energy-conserving midpoint).
+        DISCRETE_GRADIENT (from q0 to q1: the energy-conserving midpoint) or END_INVARIANT
+        (the gradient at q_eval, its stretching in the invariant from q0: implicit Euler
+        of :mod:`debspring.invariant_euler`).
     beta_axial, beta_bend : Kelvin-Voigt coefficients of the edge and bending dashpots, s.
     """
 
     def __init__(self, beam, q0: Array, mode: int, beta_axial: float = 0.0,
                  beta_bend: float = 0.0) -> None:
-        if mode not in (EVALUATE, DISCRETE_GRADIENT):
-            raise ValueError(f"mode must be EVALUATE (0) or DISCRETE_GRADIENT (1), got {mode!r}")
+        if mode not in (EVALUATE, DISCRETE_GRADIENT, END_INVARIANT):
+            raise ValueError("mode must be EVALUATE (0), DISCRETE_GRADIENT (1) or "
+                             f"END_INVARIANT (2), got {mode!r}")
         self.beam, self.mode = beam, mode
         self.q0 = _writable(q0)
         self.constants = _constants(beam)

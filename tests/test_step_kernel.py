@@ -16,8 +16,10 @@ N = 25
 DT = 1e-4
 BETA = 3e-5   # s, the default scene's Kelvin-Voigt coefficients
 EPS = np.finfo(float).eps
-SCHEMES = [("energy-midpoint", True), ("implicit-euler", True), ("energy-midpoint", False),
-           ("implicit-euler", False), ("implicit-midpoint", False), ("bdf2", False)]
+SCHEMES = [("energy-midpoint", True), ("implicit-euler", True), ("invariant-euler", True),
+           ("energy-midpoint", False), ("implicit-euler", False), ("invariant-euler", False),
+           ("implicit-midpoint", False), ("bdf2", False)]
+SCENE_SCHEMES = SCHEMES[:3]    # those of the scene, with its dashpots
 
 
 def _integrator(name, damped):
@@ -70,7 +72,7 @@ def test_compiled_step_reproduces_the_numpy_path(name, damped, constrained):
                                atol=8 * EPS * np.abs(numpy_path._last["f"]).max())
 
 
-@pytest.mark.parametrize("name,damped", SCHEMES[:2])
+@pytest.mark.parametrize("name,damped", SCENE_SCHEMES)
 def test_compiled_jacobian_is_the_derivative_of_the_compiled_residual(name, damped):
     fused, _, x = _problems(name, damped, True)
     jac = to_dense(fused.linearise(x)[1])
@@ -83,7 +85,7 @@ def test_compiled_jacobian_is_the_derivative_of_the_compiled_residual(name, damp
         assert np.abs(jac @ d - fd).max() <= 2e-9 * np.abs(jac @ d).max()
 
 
-@pytest.mark.parametrize("name,damped", SCHEMES[:2])
+@pytest.mark.parametrize("name,damped", SCENE_SCHEMES)
 def test_steps_with_the_compiled_kernel_match_the_numpy_path(name, damped):
     rng = np.random.default_rng(5)
     system, state, cons = _setup(True, rng)

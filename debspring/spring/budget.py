@@ -11,7 +11,9 @@ pairs an integrator with the quadrature under which its books close:
 * the energy-conserving midpoint (Gonzalez 1996): work h F(q_mid, v_mid) . v_mid, exact
   for the discrete gradient;
 * implicit Euler: work h F(q1, v1) . v1, and its own loss from its discrete energy identity,
-  1/2 m |v1 - v0|^2 + (grad U(q1) . dq - dU) (Hairer, Lubich & Wanner 2006, ch. VII).
+  1/2 m |v1 - v0|^2 + (grad U(q1) . dq - dU) (Hairer, Lubich & Wanner 2006, ch. VII);
+* invariant Euler (:mod:`debspring.invariant_euler`): the same, with the stretching's
+  share of grad U(q1) . dq taken as the scheme's force does, sum U'(s1) (s1 - s0).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from numpy.typing import NDArray
 from ..damping import dashpot_force, make_damped_integrator
 from ..forces import ViscousDamping
 from ..integrators import Integrator
+from ..invariant_euler import stretch_at_end
 from ..system import State, System
 from .deck import CardState, Trial
 from .results import Budget
@@ -39,10 +42,11 @@ RECENT = 16
 class Scheme:
     """An integrator and its energy-budget quadrature: ``midpoint`` evaluates the work at
     the step's midpoint, otherwise at its end, with the scheme's own loss booked as
-    ``numerical``."""
+    ``numerical``; ``invariant``: its stretching force is that of invariant Euler."""
 
     integrator: Integrator
     midpoint: bool
+    invariant: bool = False
 
     def point(self, s0: State, s1: State, v_start: Array) -> tuple[float, Array, Array]:
         """Time (s), positions (m) and velocities (m/s) at which the step's work is taken."""
@@ -57,7 +61,7 @@ def make_scheme(name: str, model) -> Scheme:
     inside the integrator: the scene halves whole steps, so the books see every step."""
     integ = make_damped_integrator(name, model.axial_damping, max_halvings=0,
                                    beta_bend=model.bending_damping)
-    return Scheme(integ, name == "energy-midpoint")
+    return Scheme(integ, name == "energy-midpoint", name == "invariant-euler")
 
 
 class Books:
@@ -98,14 +102,25 @@ class Books:
         budget.gravitational = sc.flight.gravity * float(
             m @ (state.positions[:, 1] - sc.flight.ground_height))
 
-    def curvature_term(self, q0: Array, q1: Array) -> float:
+    def curvature_term(self, q0: Array, q1: Array, invariant: bool = False) -> float:
         """grad U(q1) . (q1 - q0) - (U(q1) - U(q0)), J: the part of implicit Euler's energy
         loss that the elastic energy's curvature along the step makes. Non-negative where U
         is convex along the step; a card turning far in one step (a hard landing) makes
-        it negative, and the step is then too long."""
-        at_end = self.beam.evaluate(q1, False)
-        du = self._remember(q1, at_end.energy) - self._elastic(q0)
-        return float(at_end.gradient @ (q1 - q0).ravel()) - du
+        it negative, and the step is then too long. With ``invariant`` (invariant Euler)
+        the stretching's share is non-negative for any step, and only bending can make
+        the term negative."""
+        if not invariant:
+            at_end = self.beam.evaluate(q1, False)
+            du = self._remember(q1, at_end.energy) - self._elastic(q0)
+            return float(at_end.gradient @ (q1 - q0).ravel()) - du
+        terms = self.beam.elements(q1, False)
+        u1 = float(terms.stretch_energy.sum()) + float(terms.bend_energy.sum())
+        du = self._remember(q1, u1) - self._elastic(q0)
+        bend = self.beam.layout.gradient(np.zeros_like(terms.stretch_grad), terms.bend_grad)
+        e0, e1 = np.diff(q0, axis=0), np.diff(q1, axis=0)
+        _, gs, _ = stretch_at_end(e0, e1, self.beam.rest_lengths, self.beam.card.EA, False)
+        stretch = float(np.einsum("ea,ea->", gs[:, 2:], e1 - e0))
+        return float(bend @ (q1 - q0).ravel()) + stretch - du
 
     def account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
                 reaction: Array, dt: float, scheme: Scheme, hand_forces=(),
@@ -117,7 +132,7 @@ class Books:
         if not scheme.midpoint:
             dv = s1.velocities - v_start
             if curvature is None:
-                curvature = self.curvature_term(s0.positions, s1.positions)
+                curvature = self.curvature_term(s0.positions, s1.positions, scheme.invariant)
             budget.numerical += 0.5 * float(np.einsum("n,na,na->", m, dv, dv)) + curvature
 
         def work(force: Array) -> float:
