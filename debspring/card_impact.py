@@ -24,16 +24,28 @@ Array = NDArray[np.float64]
 Index = NDArray[np.int64]
 
 
+def closing_share(dt: float, closing: float | None) -> float:
+    """The share (-) of a contact's start depth that a step of ``dt`` (s) closes: all of
+    it, or ``dt / closing`` in a sub-step of a halved step whose whole is ``closing`` s.
+    A depth closed within the sub-step would leave at depth / dt, ever faster the finer
+    the step: at the smallest step (1/64 of 1 ms) 5 um gave a card 1e-2 J."""
+    if closing is None or dt >= closing:
+        return 1.0
+    return dt / closing
+
+
 def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
                   contacts: CardContacts, positions: dict[int, Array], thickness: float,
-                  dt: float, fixed=(), impulse: Array | None = None) -> dict[int, Array]:
+                  dt: float, fixed=(), impulse: Array | None = None,
+                  closing: float | None = None) -> dict[int, Array]:
     """Start-of-step velocities with the approach of every contact cancelled by equal and
     opposite impulses: the relative normal velocity becomes -gap/dt (the step then closes
     the gap exactly), a perfectly plastic impact (Moreau 1988). Only compressive impulses
     are applied. ``weights`` are each card's modified inverse masses W = S/m (N, 2, 2) in
     1/kg, so a node the hand or the ground holds is not moved along its constraint.
     ``fixed`` are cards at rest (deck indices, in ``positions``): still, of infinite mass.
-    ``impulse`` (m,), when given, receives each contact's normal impulse, N s."""
+    ``impulse`` (m,), when given, receives each contact's normal impulse, N s.
+    ``closing`` (s): a contact that starts deep closes :func:`closing_share` of its depth."""
     out = {k: v.copy() for k, v in velocities.items()}
     if impulse is not None:
         impulse[:] = 0.0
@@ -41,6 +53,9 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
         return out
     rows = make_rows(contacts, 0.0)
     gap = _relative(contacts, rows, positions) - thickness
+    share = closing_share(dt, closing)
+    if share < 1.0:
+        gap = np.where(gap < 0.0, share * gap, gap)
     target = -gap / dt
     cards = sorted(velocities)
     velocities = {**velocities, **{k: np.zeros_like(positions[k]) for k in fixed}}

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from . import newton
 from .banded import HALF_BANDWIDTH
+from .card_impact import closing_share
 from .contact_rows import COMPLIANCE, Rows, _RowPattern, _relative, make_rows
 from .integrators import StepProblem
 
@@ -75,7 +76,8 @@ def _project_columns(problem: StepProblem, columns: Array) -> Array:
 def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
                 thickness: float, max_iterations: int = MAX_ITERATIONS,
                 compliance: float = 0.0, start: dict[int, Array] | None = None,
-                fixed: dict[int, Array] | None = None) -> JointSolution | None:
+                fixed: dict[int, Array] | None = None,
+                closing: float | None = None) -> JointSolution | None:
     """Newton on the end-of-step velocities of the cards in ``problems`` (by deck index)
     together with the multipliers of their contact rows; None when it does not converge
     (the caller halves the step). ``compliance`` (m/N) lets a contact end lambda *
@@ -85,11 +87,12 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
     active-set pass); its tolerance stays the one a cold start would set (see
     :meth:`~debspring.integrators.StepProblem.cold_tolerance`). ``fixed`` maps cards at
     rest (deck indices) to their positions (N, 2), m: partners of infinite mass, whose
-    nodes and faces are rows on the moving cards alone."""
+    nodes and faces are rows on the moving cards alone. ``closing`` (s): a contact that
+    starts deep closes :func:`~debspring.card_impact.closing_share` of its depth."""
     rows = make_rows(contacts, friction)
     cards = sorted(problems)
     mats = {k: _CardRows(problems[k], contacts, rows, k) for k in cards}
-    c = _row_targets(problems, contacts, rows, cards, thickness, fixed or {})
+    c = _row_targets(problems, contacts, rows, cards, thickness, fixed or {}, closing)
     start = start or {}
     x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
     soft = _row_softness(problems, contacts, rows, cards, compliance)
@@ -107,7 +110,8 @@ def joint_solve(problems: dict[int, StepProblem], contacts: CardContacts, fricti
 
 
 def _row_targets(problems: dict[int, StepProblem], contacts: CardContacts, rows: Rows,
-                 cards: list[int], thickness: float, fixed: dict[int, Array]) -> Array:
+                 cards: list[int], thickness: float, fixed: dict[int, Array],
+                 closing: float | None = None) -> Array:
     """The rows' right-hand sides c (R,), m/s, in A x = c: what the end-of-step velocities
     must give for the gap to close at ``thickness`` along n and for a sticking node to keep
     its start's relative position along tau. Cards at rest (``fixed``) enter with their
@@ -116,7 +120,10 @@ def _row_targets(problems: dict[int, StepProblem], contacts: CardContacts, rows:
     qeb = {**fixed, **{k: problems[k].stencil.q_end_base for k in cards}}
     h = problems[cards[0]].dt
     # row values: thickness along n, the start's relative position along tau (stick)
-    value = np.where(rows.tangential, _relative(contacts, rows, q0), thickness)
+    start = _relative(contacts, rows, q0)
+    share = closing_share(h, closing)
+    gap = thickness if share >= 1.0 else np.minimum(thickness, start + share * (thickness - start))
+    value = np.where(rows.tangential, start, gap)
     return (value - _relative(contacts, rows, qeb)) / h
 
 

@@ -25,7 +25,7 @@ from .card import STIFFNESS_MODELS, Card
 from .energies import CURVATURE_MEASURES, DEFAULT_CURVATURE
 
 #: Integrators a scene may use: the energy budget needs their exact work expressions.
-SCENE_INTEGRATORS = ("energy-midpoint", "implicit-euler")
+SCENE_INTEGRATORS = ("energy-midpoint", "implicit-euler", "invariant-euler")
 #: Contact solvers of the scene (debspring.spring.run.CONTACT_SOLVERS).
 CONTACT_SOLVERS = ("mass-modification",)
 #: Suits and ranks of card faces, e.g. "AS" ace of spades, "10H" ten of hearts.
@@ -97,10 +97,15 @@ class ModelConfig:
     dissipates numerically); curvature_measure ("angle"); axial_damping (s, 3e-5):
     Kelvin-Voigt dashpots on the edges, Rayleigh beta_R (damping ratio beta_R omega / 2:
     about 1 for the first axial mode of a poker card, 0 for rigid motion and bending);
-    landing_integrator ("implicit-euler"): the scheme of a card once it has touched the
-    floor; the midpoint rule is not L-stable, and the stiff friction and plastic node
-    impacts of a card sliding on the floor leave it with velocities that alternate in sign
-    from step to step (implicit Euler's own dissipation is booked as "numerical").
+    landing_integrator ("invariant-euler"): the scheme of a card that touches the floor or
+    another card (and of a held card). The midpoint rule is not L-stable, and the stiff
+    friction and plastic node impacts of a card sliding on the floor leave it with
+    velocities that alternate in sign from step to step. "implicit-euler" (the paper's)
+    damps them, but its straight-line update makes energy where a compressed card turns
+    far in a step, and such steps are halved (2/3 of the 52-card deck's halvings);
+    "invariant-euler" takes the stretching force in the edge invariant |e|^2 so that no
+    step makes energy that way (:mod:`debspring.invariant_euler`). Either's own
+    dissipation is booked as "numerical".
     contact ("mass-modification"): the contact solver, the paper's (obstacles by mass
     modification, card-card rows of a joint solve; :mod:`debspring.spring.contact_solver`).
     kind ("beam"): the card model, the planar beam or "plate", the 3-D plate of
@@ -112,7 +117,7 @@ class ModelConfig:
     curvature_measure: str = DEFAULT_CURVATURE
     axial_damping: float = 3e-5
     bending_damping: float = 3e-5
-    landing_integrator: str = "implicit-euler"
+    landing_integrator: str = "invariant-euler"
     contact: str = "mass-modification"
     kind: str = "beam"
     nx: int = 13

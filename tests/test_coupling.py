@@ -273,3 +273,37 @@ def test_the_pairs_that_may_meet_are_those_with_a_node_deep_enough():
         if (a, b) not in kept:
             assert len(detect(a, b, q0, q1, THICK, CardContacts.empty())) == 0
     assert any(len(detect(a, b, q0, q1, THICK, CardContacts.empty())) for a, b in kept)
+
+
+@pytest.mark.parametrize("closing", [None, DT])
+def test_a_sub_step_closes_its_share_of_a_start_depth(closing):
+    """A card lying DEPTH inside a still card's thickness: the plastic reset of a step
+    closes the depth over the step (leaving at DEPTH / dt), but in a quarter sub-step of a
+    halved step of DT it closes a quarter (leaving at DEPTH / DT, not four times faster),
+    and the joint step ends DEPTH (1 - 1/4) deep: the depth is closed at the whole step's
+    rate however fine the sub-steps (debspring.card_impact.closing_share)."""
+    depth_0, dt = 4e-6, DT / 4
+    card = Card.poker()
+    beam = DiscreteBeam.uniform(card, 11)
+    x = beam.arclength - 0.5 * card.length
+    q = {0: np.stack([x, np.full_like(x, THICK - depth_0)], axis=1),
+         1: np.stack([x + 0.3 * (x[1] - x[0]), np.zeros_like(x)], axis=1)}
+    links = detect(0, 1, q, q, THICK, CardContacts.empty())
+    links = links.join(detect(1, 0, q, q, THICK, links))
+    free = Constraints(beam.n_nodes)
+    w = {0: free.weights(beam.masses), 1: np.zeros((beam.n_nodes, 2, 2))}
+    v0 = plastic_reset({0: np.zeros((beam.n_nodes, 2))}, w, links, q, THICK, dt,
+                       fixed={1: q[1]}, closing=closing)
+    closed = depth_0 if closing is None else depth_0 * dt / closing
+    on_face = links.node[links.a == 0]
+    # to 1e-8: the reset's impulses solve their rows to about 1e-9 (measured)
+    assert np.allclose(v0[0][on_face, 1], closed / dt, rtol=1e-8, atol=0)
+    system = System(beam)              # no gravity: only the rows act
+    integ = make_integrator("implicit-euler")
+    problem = integ.problem(system, State(0.0, q[0], v0[0]), dt, free)
+    sol = joint_solve({0: problem}, links, 0.0, THICK, compliance=COMPLIANCE,
+                      fixed={1: q[1]}, closing=closing)
+    end = problem.finish(sol.x[0], sol.iterations).state
+    left = depth(links, {0: end.positions, 1: q[1]}, THICK)
+    # nothing loads the rows, so their compliance leaves no depth of its own: 3e-19 m
+    assert abs(left - (depth_0 - closed)) < 1e-12

@@ -116,9 +116,10 @@ def test_a_suit_of_thirteen_cards_runs_to_rest(suit):
         assert c.release_time is not None and c.ejection_speed > 2.0
         assert c.first_ground_time is not None and c.rest_time is not None
     assert suit.unresolved_steps == 0
-    # steps kept at the smallest step although they made energy: 3, a known leak of
-    # halved steps (docs/deck/README.md); the summary carries the count, it must not grow
-    assert suit.summary()["forced_steps"] == suit.forced_steps <= 3
+    # no step kept at the smallest step while it made energy (3 before sub-steps closed a
+    # start depth at the whole step's rate, landing steps became those of a card that
+    # touches, and those steps took invariant Euler: docs/deck/README.md)
+    assert suit.summary()["forced_steps"] == suit.forced_steps == 0
     assert suit.slept_card_steps > 0.3 * suit.card_steps     # most card-steps cost nothing
 
 

@@ -53,9 +53,12 @@ def test_the_watch_sees_each_trial_that_another_pass_follows():
     out = solver.step([falling], 1e-3, coupling.CardContacts.empty(),
                       {1: below.state.positions}, True, watch)
     assert len(seen) >= 1                               # more than one pass
-    # the card flew into the contact: it steps with the midpoint rule, so no implicit
-    # Euler ends; it ends on the card below
-    assert all(not ends for ends in seen)
+    # the card flew into the contact with the midpoint rule; once it touches, its step is
+    # one of a card that touches (implicit Euler), so the watch sees its ends from the
+    # pass after the contact, and it ends on the card below
+    assert seen[0] == {}
+    assert any(0 in ends for ends in seen[1:]) or len(seen) == 1
+    assert not out.trials[0].scheme.midpoint
     assert len(out.links) > 0
 
 

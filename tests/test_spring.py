@@ -97,11 +97,11 @@ def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     """A Newton failure in flight: SpringError with the time and the phase, files kept."""
     orig = MassModificationContact.step
 
-    def failing(self, moving, dt, links, fixed, *options):
+    def failing(self, moving, dt, links, fixed, *options, **named):
         c = moving[0]
         if c.state.t > c.summary.release_time + 0.05:
             raise ConvergenceError("forced failure", time=c.state.t, dt=dt, residual=1.0)
-        return orig(self, moving, dt, links, fixed, *options)
+        return orig(self, moving, dt, links, fixed, *options, **named)
 
     # the contact solver is the interface every step goes through
     monkeypatch.setattr(MassModificationContact, "step", failing)

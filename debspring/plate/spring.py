@@ -12,7 +12,8 @@ II.  The hand lets go; the card straightens against the thumb, a frictionless pl
      a plate scene needs ``deck.last_stack = "none"``).
 III. Flight with gravity and quadratic drag; landing on the floor y = ground_height
      (offset by half the thickness) with exact Coulomb stick and slip in 3-D, stepped by
-     ``model.landing_integrator`` from the first touch; rest once the kinetic energy stays
+     ``model.landing_integrator`` from the first touch (its "invariant-euler", the beam's
+     stretching in edge invariants, is implicit Euler here: see :func:`_plate_scheme`); rest once the kinetic energy stays
      below 1/2 M sleep_speed^2 for sleep_time while the card touches the floor.
 
 The card's ejection speed and angle are its centre of mass's when it last let go of the
@@ -102,7 +103,8 @@ class PlateSpring:
         self.feed_forward = plate_feed_forward(scene, card.plate_rigidity * card.width,
                                                card.mass, self.frame.axis, self.frame.target)
         self.flying = make_integrator(scene.model.integrator, max_halvings=0)
-        self.settling = make_integrator(scene.model.landing_integrator, max_halvings=0)
+        self.settling = make_integrator(_plate_scheme(scene.model.landing_integrator),
+                                        max_halvings=0)
         self.flying_midpoint = scene.model.integrator == "energy-midpoint"
         self.stats = {"steps": 0, "unresolved": 0}
         self._check_floor()
@@ -336,3 +338,11 @@ def plate_spring(scene: Scene, out: str | Path | None = None, progress: bool | N
     finally:
         write_plate_outputs(result, path)
     return result
+
+
+def _plate_scheme(name: str) -> str:
+    """The plate's integrator for the scene's ``landing_integrator`` ``name``: the beam's
+    "invariant-euler" (:mod:`debspring.invariant_euler`) takes each edge's stretching in
+    |e|^2; the plate's membrane (:mod:`.membrane`) has no such form here, so its steps are
+    implicit Euler's, booked as :mod:`.books` does."""
+    return "implicit-euler" if name == "invariant-euler" else name

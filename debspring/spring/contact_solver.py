@@ -45,11 +45,11 @@ class StepOutcome:
     impact: dict[tuple[int, int], Array]
 
 
-#: Called where another pass follows with the end positions (N, 2), m, of the implicit
-#: Euler cards (deck index) that the pass re-solved; raises ConvergenceError to stop the
-#: passes (the step is halved) where the trial already fails a check that the passes that
-#: follow do not change.
-Watch = Callable[[dict[int, Array]], None]
+#: Called where another pass follows with the end positions (N, 2), m, and the scheme of
+#: the implicit Euler cards (deck index) that the pass re-solved; raises ConvergenceError
+#: to stop the passes (the step is halved) where the trial already fails a check that the
+#: passes that follow do not change.
+Watch = Callable[[dict[int, tuple[Array, Scheme]]], None]
 
 
 class ContactSolver(Protocol):
@@ -58,7 +58,7 @@ class ContactSolver(Protocol):
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
              fixed: dict[int, Array], may_halve: bool = True,
-             watch: Watch | None = None) -> StepOutcome: ...
+             watch: Watch | None = None, closing: float | None = None) -> StepOutcome: ...
 
 
 def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
@@ -118,9 +118,10 @@ class MassModificationContact:
 
     def scheme(self, c: CardState) -> Scheme:
         """Out of the hand, a card touching the floor or another card settles its plastic
-        contacts under implicit Euler (the midpoint rule turns a held node's velocity into
-        +-v from step to step), and a held card pushed by the released one too (the
-        midpoint leaves the stiff modes the push excites ringing)."""
+        contacts under the settling scheme (``model.landing_integrator``: implicit Euler,
+        by default with its stretching in edge invariants; the midpoint rule turns a held
+        node's velocity into +-v from step to step), and a held card pushed by the
+        released one too (the midpoint leaves the stiff modes the push excites ringing)."""
         touching_now = c.contacts.any_active() or self.deck.touches(c.index)
         settling = touching_now and (c.landed or c.phase == FLIGHT)
         if self.flying.midpoint and not settling and c.phase != HELD:
@@ -129,15 +130,17 @@ class MassModificationContact:
 
     def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
              fixed: dict[int, Array], may_halve: bool = True,
-             watch: Watch | None = None) -> StepOutcome:
+             watch: Watch | None = None, closing: float | None = None) -> StepOutcome:
         """One step of the moving cards (``fixed``: cards asleep in reach, by deck index,
         their positions; still partners of infinite mass). A pass re-solves only the cards
         whose contacts changed in the pass before, with every card they touch, each warm
         started from its last trial. ``may_halve``: whether the step may still be halved,
         so that a pass that gives the cards energy stops the passes
         (:mod:`debspring.spring.energy_guard`); ``watch`` (:data:`Watch`) sees the trial
-        of every pass that another follows."""
-        return _Passes(self, moving, dt, links, fixed, may_halve, watch).solve()
+        of every pass that another follows; ``closing`` (s): the whole step of which this
+        is a sub-step, over which a card-card contact's start depth closes
+        (:func:`debspring.card_impact.closing_share`)."""
+        return _Passes(self, moving, dt, links, fixed, may_halve, watch, closing).solve()
 
 
 class _Passes:
@@ -145,8 +148,10 @@ class _Passes:
 
     def __init__(self, solver: MassModificationContact, moving: list[CardState], dt: float,
                  links: coupling.CardContacts, fixed: dict[int, Array],
-                 may_halve: bool = True, watch: Watch | None = None) -> None:
+                 may_halve: bool = True, watch: Watch | None = None,
+                 closing: float | None = None) -> None:
         self.s, self.dt, self.links, self.fixed = solver, dt, links, fixed
+        self.closing = closing
         self.watch = watch
         self.masses = solver.masses
         self.cards = {c.index: c for c in moving}
@@ -187,8 +192,9 @@ class _Passes:
                 break
             self._check_energy(dirty)
             if self.watch is not None:
-                self.watch({k: self.steps[k].state.positions for k in dirty
-                            if not self.schemes[k].midpoint})
+                # each with the scheme its pass was solved with
+                self.watch({k: (self.steps[k].state.positions, self.info[k][2]) for k in dirty
+                            if not self.info[k][2].midpoint})
             dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
                                   if changed & set(g)))
         trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}
@@ -227,7 +233,7 @@ class _Passes:
         kicks = np.zeros(len(own))
         reset = coupling.plastic_reset({k: self.starts[k] for k in dirty},
                                        {**weights, **self.still_w}, own, self.q0, self.s.h_c,
-                                       self.dt, self.fixed, kicks)
+                                       self.dt, self.fixed, kicks, self.closing)
         self.v_reset.update({k: reset[k] for k in dirty})
         self._impact_on_fixed(own, kicks, dirty)
         problems = {}
@@ -256,6 +262,12 @@ class _Passes:
                                       s1.velocities, self.steps[k].reaction + impulse, self.dt,
                                       v_mean)
             if upd.changed or upd.friction_change >= 5e-2:
+                changed.add(k)
+            if scheme.midpoint and self.cards[k].phase == FLIGHT and self.sets[k].any_active():
+                # it lands on the floor in this step: its plastic contacts there need the
+                # step of a card that touches (scheme()); the midpoint rule booked a
+                # landing's elastic energy as work of the floor, -2.5e-2 J in one step
+                self.schemes[k] = self.s.settling
                 changed.add(k)
         if len(self.links):
             _, slip = coupling.relative_velocity(self.links, {**self.still_v, **self.v_eval})
@@ -331,7 +343,7 @@ class _Passes:
             sol = coupling.joint_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
                                        compliance=CONTACT_COMPLIANCE,
                                        start={k: self.warm[k] for k in group if k in self.warm},
-                                       fixed=self.fixed)
+                                       fixed=self.fixed, closing=self.closing)
             if sol is None:
                 p = problems[group[0]]
                 raise ConvergenceError(f"the joint step of cards {group} did not converge",

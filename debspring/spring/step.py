@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from .. import coupling
 from ..errors import ConvergenceError
-from .budget import Books
+from .budget import Books, Scheme
 from .contact_solver import ContactSolver, StepOutcome, box_pairs
 from .deck import CardState, Deck, touching
 from .sleeping import Sleeping
@@ -81,7 +81,8 @@ class ClusterStep:
             start_depth = coupling.depth(links, q0, self.h_c)
             last = depth >= MAX_HALVINGS
             watch = None if last else self._watch(moving, dt)
-            out = self.solver.step(moving, dt, links, fixed, not last, watch)
+            out = self.solver.step(moving, dt, links, fixed, not last, watch,
+                                   closing=dt * 2 ** depth)
             woke = self.sleeping.wake_touched(out.trials) | \
                 self.sleeping.wake_loaded(out.links, out.impact, dt)
             if not woke:
@@ -100,9 +101,9 @@ class ClusterStep:
         start = {c.index: c.state.positions for c in moving}
         t = moving[0].state.t
 
-        def watch(ends: dict[int, Array]) -> None:
-            for k, q1 in ends.items():
-                term = self.books.curvature_term(start[k], q1)
+        def watch(ends: dict[int, tuple[Array, Scheme]]) -> None:
+            for k, (q1, scheme) in ends.items():
+                term = self.books.curvature_term(start[k], q1, scheme.invariant)
                 if term < -IE_ENERGY_SLACK:
                     raise ConvergenceError(f"implicit Euler step makes {-term:.3g} J of energy",
                                            time=t, dt=dt, residual=-term)
@@ -155,7 +156,8 @@ class ClusterStep:
             self.deck.stats["unresolved"] += 1
         self._check_crossing(moving, q0, q1, fixed, dt, last)
         curvature = {c.index: self.books.curvature_term(c.state.positions,
-                                                         out.trials[c.index].state.positions)
+                                                         out.trials[c.index].state.positions,
+                                                         out.trials[c.index].scheme.invariant)
                      for c in moving if not out.trials[c.index].scheme.midpoint}
         forced = False
         for k, term in curvature.items():
