@@ -99,16 +99,21 @@ class Events:
         if c.phase != FLIGHT:
             return
         links = self.deck.links
-        for o in self.deck.cards:
-            if not o.landed or o.index == c.index:
-                continue
-            st = c.contacts.states.get(f"card{o.index}")
-            nodes = np.flatnonzero(st.active) if st is not None else np.zeros(0, np.int64)
-            mine = links.node[(links.a == c.index) & (links.b == o.index)]
-            theirs = links.segment[(links.a == o.index) & (links.b == c.index)]
-            nodes = np.concatenate([nodes, mine, theirs])
-            if nodes.size:
-                c.landed = True
-                c.summary.first_ground_time, c.summary.landed_on = t, f"card {o.index}"
-                c.summary.first_ground_x = float(np.mean(c.state.positions[nodes, 0]))
-                return
+        mine, theirs = links.a == c.index, links.b == c.index
+        # the cards it touches: as a still obstacle, by its nodes on them, by theirs on it
+        touched = {int(key[4:]) for key, st in c.contacts.states.items()
+                   if key[:4] == "card" and key[4:].isdigit() and st.active.any()}
+        touched.update(links.b[mine].tolist())
+        touched.update(links.a[theirs].tolist())
+        cards = self.deck.cards
+        on = sorted(k for k in touched if k != c.index and cards[k].landed)
+        if not on:
+            return
+        o = on[0]                                  # the lowest deck index, as ever
+        st = c.contacts.states.get(f"card{o}")
+        nodes = np.concatenate([np.flatnonzero(st.active) if st is not None else np.zeros(0, np.int64),
+                                links.node[mine & (links.b == o)],
+                                links.segment[theirs & (links.a == o)]])
+        c.landed = True
+        c.summary.first_ground_time, c.summary.landed_on = t, f"card {o}"
+        c.summary.first_ground_x = float(np.mean(c.state.positions[nodes, 0]))

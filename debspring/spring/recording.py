@@ -56,11 +56,10 @@ class Recorder:
         stats = self.deck.stats
         cards = self.deck.cards
         floor = self.world.scene.flight.ground_height + 0.5 * self.world.thickness
-        low = min(float(np.min(c.state.positions[:, 1])) for c in cards)
-        stats["pen_ground"] = max(stats["pen_ground"], floor - low, 0.0)
+        lo, hi = boxes([c.state.positions for c in cards])
+        stats["pen_ground"] = max(stats["pen_ground"], floor - float(lo[:, 1].min()), 0.0)
         h = self.world.contact_thickness
         worst = np.inf
-        lo, hi = boxes([c.state.positions for c in cards])
         for c in cards:
             # a still card's gaps to other still cards do not change: moving cards only
             if not c.moving:

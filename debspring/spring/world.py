@@ -72,6 +72,10 @@ def boxes_meet(p: Array, q: Array, margin: float) -> bool:
 
 def boxes(chains: list[Array]) -> tuple[Array, Array]:
     """Lower and upper corners (C, 2) of the bounding boxes of node chains, m."""
+    if chains and all(q.shape == chains[0].shape for q in chains):
+        # the cards of a deck: one reduction over all of them (the deck's 52 every step)
+        stacked = np.stack(chains)
+        return stacked.min(axis=1), stacked.max(axis=1)
     return (np.array([q.min(axis=0) for q in chains]).reshape(-1, 2),
             np.array([q.max(axis=0) for q in chains]).reshape(-1, 2))
 
