@@ -120,3 +120,21 @@ def test_it_damps_the_bow_as_implicit_euler_does():
         ratio[name] = (tr.total_energy[-1] / tr.total_energy[1]) ** (1 / 3)
     assert ratio["invariant-euler"] == pytest.approx(ratio["implicit-euler"], abs=0.02)
     assert ratio["invariant-euler"] == pytest.approx((1 + (2 * np.pi / 50) ** 2) ** -50, abs=0.1)
+
+
+def test_it_converges_at_first_order_like_implicit_euler():
+    """Half a period of the released bow: the end positions against the energy midpoint at
+    T/6400 (second order: its own error is below 1e-7 m here) converge at first order.
+    Measured from T/100 to T/200 to T/400: orders 0.82 and 0.83 (pre-asymptotic, as
+    implicit Euler's 0.82 and 0.84), errors 0.92 of implicit Euler's."""
+    from debspring import frequencies, release
+    bow = buckle(CARD, 25, 0.9)
+    period = 1.0 / frequencies(CARD, 25, "free", 1)[0]
+    end = 0.5 * period
+    ref = release(bow, end, period / 6400, "energy-midpoint").positions[-1]
+    err = {name: np.array([np.abs(release(bow, end, period / n, name).positions[-1] - ref).max()
+                           for n in (100, 200, 400)])
+           for name in ("implicit-euler", "invariant-euler")}
+    order = np.log2(err["invariant-euler"][:-1] / err["invariant-euler"][1:])
+    assert np.all((order > 0.75) & (order < 1.1))
+    np.testing.assert_allclose(err["invariant-euler"], err["implicit-euler"], rtol=0.15)

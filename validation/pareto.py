@@ -32,7 +32,7 @@ AMPLITUDE = 0.01
 #: Modes in the reference sum: the static shape's coefficients fall like (beta_n L)^-4, so
 #: 12 modes leave < 1e-6 of the amplitude.
 REFERENCE_MODES = 12
-IMPLICIT = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2")
+IMPLICIT = ("implicit-euler", "invariant-euler", "implicit-midpoint", "energy-midpoint", "bdf2")
 
 SETTINGS = {
     "quick": dict(duration=0.1, nodes=(11, 21, 41), dts=(5e-4, 2e-4, 1e-4),
@@ -154,7 +154,7 @@ def run(section: Section, level: str, tolerances: Tolerances, card: Card | None 
 
 def _figures(section: Section, runs: list[dict], front: np.ndarray) -> None:
     colors = {"implicit-euler": "C0", "implicit-midpoint": "C1", "energy-midpoint": "C2",
-              "bdf2": "C3", "verlet": "C4"}
+              "bdf2": "C3", "verlet": "C4", "invariant-euler": "C5"}
     markers = ["o", "s", "^", "D", "v", "P"]
     nodes = sorted({r["nodes"] for r in runs})
     fig, axes = plotting.new_figure(2, 1, width=6.0, height=4.8)

@@ -26,7 +26,7 @@ from .energy import explicit_limit
 from .results import Section
 from .tolerances import Tolerances
 
-IMPLICIT = ("implicit-euler", "implicit-midpoint", "energy-midpoint", "bdf2")
+IMPLICIT = ("implicit-euler", "invariant-euler", "implicit-midpoint", "energy-midpoint", "bdf2")
 #: Newton configurations: debspring's default, each safeguard alone, and neither.
 NEWTON = {"default": dict(options=None, max_halvings=6),
           "no-line-search": dict(options=NewtonOptions(line_search=False), max_halvings=6),
@@ -203,7 +203,7 @@ def _figure(section: Section, card: Card, verlet_rows: list, summary: list, grid
               label="bending limit dl^2 sqrt(12 rho/E)/(2h)")
     ax.loglog(nodes, [r[2] for r in verlet_rows], "ko-", ms=4, label="verlet (bisection)")
     colors = {"implicit-euler": "C0", "implicit-midpoint": "C1", "energy-midpoint": "C2",
-              "bdf2": "C3"}
+              "bdf2": "C3", "invariant-euler": "C5"}
     styles = {"default": ("s", "-"), "no-line-search": ("^", "--"), "no-halving": ("v", "-."),
               "bare": ("o", ":")}
     k = 0
