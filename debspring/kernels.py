@@ -142,6 +142,21 @@ def _gradient_loop(u0, u1, gm, g1, hm, d, k, hessian, tiny, force, jac):
                     jac[e, i, j] = 0.5 * hm[e, i, j] + c * centering + ad[i] * dc[j]
 
 
+def _mid_edge_force(force, jac, e, e0, e1, coef, w, hessian):
+    """The edge terms of both invariant stretching forces: force[e] = coef e_mid on the
+    edge's two nodes (minus, plus), e_mid = (e0 + e1) / 2, and with ``hessian`` jac[e] the
+    blocks of d/de1 = coef / 2 I + w e_mid e1^T."""
+    mx, my = 0.5 * (e0[e, 0] + e1[e, 0]), 0.5 * (e0[e, 1] + e1[e, 1])
+    force[e, 0] = -coef * mx
+    force[e, 1] = -coef * my
+    force[e, 2] = coef * mx
+    force[e, 3] = coef * my
+    if hessian:
+        half = 0.5 * coef
+        _edge_block(jac, e, half + w * mx * e1[e, 0], w * mx * e1[e, 1],
+                    w * my * e1[e, 0], half + w * my * e1[e, 1])
+
+
 def _stretch_invariant_loop(e0, e1, rest, EA, hessian, energy, force, jac):
     """The stretching discrete gradient of :func:`debspring.discrete_gradient.stretch_discrete_gradient`
     (the formulas are there), its Jacobian d/dq1 and the energies at q1."""
@@ -153,16 +168,8 @@ def _stretch_invariant_loop(e0, e1, rest, EA, hessian, energy, force, jac):
         total = lam0 + lam1
         energy[e] = 0.5 * EA * l0 * (lam1 - 1.0) * (lam1 - 1.0)
         coef = EA * (total - 2.0) / (l0 * total)
-        mx, my = 0.5 * (e0[e, 0] + e1[e, 0]), 0.5 * (e0[e, 1] + e1[e, 1])
-        force[e, 0] = -coef * mx
-        force[e, 1] = -coef * my
-        force[e, 2] = coef * mx
-        force[e, 3] = coef * my
-        if hessian:
-            half = 0.5 * coef
-            w = 2.0 * EA / (l0 * l0 * total * total * len1)
-            _edge_block(jac, e, half + w * mx * e1[e, 0], w * mx * e1[e, 1],
-                        w * my * e1[e, 0], half + w * my * e1[e, 1])
+        _mid_edge_force(force, jac, e, e0, e1, coef,
+                        2.0 * EA / (l0 * l0 * total * total * len1), hessian)
 
 
 def _stretch_end_loop(e0, e1, rest, EA, hessian, energy, force, jac):
@@ -173,17 +180,8 @@ def _stretch_end_loop(e0, e1, rest, EA, hessian, energy, force, jac):
         len1 = np.sqrt(e1[e, 0] * e1[e, 0] + e1[e, 1] * e1[e, 1])
         strain = len1 / l0 - 1.0
         energy[e] = 0.5 * EA * l0 * strain * strain
-        ratio = EA * strain / len1
-        mx, my = 0.5 * (e0[e, 0] + e1[e, 0]), 0.5 * (e0[e, 1] + e1[e, 1])
-        force[e, 0] = -ratio * mx
-        force[e, 1] = -ratio * my
-        force[e, 2] = ratio * mx
-        force[e, 3] = ratio * my
-        if hessian:
-            half = 0.5 * ratio
-            w = EA / (len1 * len1 * len1)
-            _edge_block(jac, e, half + w * mx * e1[e, 0], w * mx * e1[e, 1],
-                        w * my * e1[e, 0], half + w * my * e1[e, 1])
+        _mid_edge_force(force, jac, e, e0, e1, EA * strain / len1, EA / (len1 * len1 * len1),
+                        hessian)
 
 
 def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian, tiny,
@@ -231,6 +229,7 @@ if COMPILED:
     # the helper first: the loops resolve it as a compiled function
     _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
     _measure = numba.njit(cache=True, inline="always")(_measure)
+    _mid_edge_force = numba.njit(cache=True, inline="always")(_mid_edge_force)
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)
