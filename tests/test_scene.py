@@ -23,6 +23,23 @@ def test_paper_scene_is_the_round_rod():
     assert p.deck.stack == "frozen" and p.deck.spacing == 3e-4
 
 
+def test_paper_scene_runs_to_rest_with_the_codes_gains():
+    """The paper code's PD gains hold the rod in equilibrium 6.1 % short of its target
+    (measured), past the default 1 % tolerance that would stop phase I; the scene's 7 %
+    lets it run, as the code did (it ended phase I at a fixed time): released, landed and
+    at rest, its books closed."""
+    from debspring import card_spring
+    scene = load_scene("paper").replace(output={"render": False, "progress": False})
+    r = card_spring(scene)
+    assert r.status == "ok", r.message
+    error = r.phase_one.error
+    assert 0.01 < error < scene.hand.target_tolerance
+    assert error == pytest.approx(0.0614, abs=0.002)
+    c = r.cards[0]
+    assert c.release_time is not None and c.first_ground_time is not None and c.rest_time is not None
+    assert r.summary()["energy_closure"] <= 1e-6
+
+
 def test_unknown_key_names_key_file_and_line(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text("[card]\nlength = 0.09\n\n[hand]\nkp = 1.0\nkpp = 2.0\n")
