@@ -154,11 +154,12 @@ def test_jacobian_is_the_residuals_derivative():
 def test_contact_methods_benchmark_steps_the_same_pile_both_ways(tmp_path):
     """benchmarks.contact_methods on the default 4-card scene at 0.75 s (three cards on
     the floor, sliding): both methods step the same cards from the same states, and five
-    flight steps later the cards' centres agree to 8e-6 m and their kinetic energy to
-    0.07 % (the paper's plastic impacts and the barrier are different contact models:
-    measured, not equal); the barrier keeps every contact within its 10 um band. (At
-    0.70 s the barrier's Newton does not converge in 60 iterations on this scene since the
-    landing steps switch to implicit Euler: a limit of the peer, in docs/deck/README.md.)"""
+    flight steps later the cards' centres agree to 9.2e-5 m and their kinetic energy to
+    0.25 % (the paper's plastic impacts and the barrier are different contact models:
+    measured, not equal; 8e-6 m and 0.07 % with the landing steps under plain implicit
+    Euler); the barrier keeps every contact within its 10 um band. (At 0.70 s, with the
+    landing steps under plain implicit Euler, the barrier's Newton did not converge in 60
+    iterations on this scene: a limit of the peer, in docs/deck/README.md.)"""
     from benchmarks import contact_methods as cm
     path = cm.make_snapshot(4, 0.75, tmp_path)
     data = cm.compare(path, 5)
@@ -166,6 +167,6 @@ def test_contact_methods_benchmark_steps_the_same_pile_both_ways(tmp_path):
     assert mm["cards"] == ipc["cards"] == [0, 2, 3]
     assert mm["steps"] == ipc["steps"] == 5
     assert mm["linearisations"] > 0 and ipc["linearisations"] > 0
-    assert data["largest_centre_difference_m"] < 1e-4
+    assert data["largest_centre_difference_m"] < 2e-4
     assert ipc["kinetic_energy_J"] == pytest.approx(mm["kinetic_energy_J"], rel=0.01)
     assert 0.0 <= ipc["deepest_contact_m"] <= cm.BAND
