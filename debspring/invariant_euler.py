@@ -73,15 +73,19 @@ def stretch_at_end(e0: Array, e1: Array, rest_lengths: Array, EA: float, hessian
     return energy, grad, jac
 
 
+def stretch_work(beam: DiscreteBeam, q0: Array, q1: Array) -> float:
+    """sum g_e . (e1 - e0) = sum U'(s1) (s1 - s0) over the edges from ``q0`` to ``q1``
+    (N, 2), m: the work of the scheme's stretching forces over a step, J."""
+    e0, e1 = np.diff(q0, axis=0), np.diff(q1, axis=0)
+    _, grad, _ = stretch_at_end(e0, e1, beam.rest_lengths, beam.card.EA, False)
+    return float(np.einsum("ea,ea->", grad[:, 2:], e1 - e0))
+
+
 def stretch_loss(beam: DiscreteBeam, q0: Array, q1: Array) -> float:
     """sum U'(s1) (s1 - s0) - (U(s1) - U(s0)) over the edges from ``q0`` to ``q1`` (N, 2),
     m: the scheme's stretching loss in a step, J, non-negative."""
-    e0, e1 = np.diff(q0, axis=0), np.diff(q1, axis=0)
-    u1, grad, _ = stretch_at_end(e0, e1, beam.rest_lengths, beam.card.EA, False)
-    len0 = np.linalg.norm(e0, axis=1)
-    u0 = 0.5 * beam.card.EA * beam.rest_lengths * (len0 / beam.rest_lengths - 1.0) ** 2
-    work = np.einsum("ea,ea->", grad[:, 2:], e1 - e0)
-    return float(work - (u1.sum() - u0.sum()))
+    du = beam.elements(q1, False).stretch_energy.sum() - beam.elements(q0, False).stretch_energy.sum()
+    return stretch_work(beam, q0, q1) - float(du)
 
 
 def end_forces(beam: DiscreteBeam, q0: Array):

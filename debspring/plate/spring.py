@@ -13,8 +13,9 @@ II.  The hand lets go; the card straightens against the thumb, a frictionless pl
 III. Flight with gravity and quadratic drag; landing on the floor y = ground_height
      (offset by half the thickness) with exact Coulomb stick and slip in 3-D, stepped by
      ``model.landing_integrator`` from the first touch (its "invariant-euler", the beam's
-     stretching in edge invariants, is implicit Euler here: see :func:`_plate_scheme`); rest once the kinetic energy stays
-     below 1/2 M sleep_speed^2 for sleep_time while the card touches the floor.
+     stretching in edge invariants, is implicit Euler here: see :func:`_plate_scheme`);
+     rest once the kinetic energy stays below 1/2 M sleep_speed^2 for sleep_time while the
+     card touches the floor.
 
 The card's ejection speed and angle are its centre of mass's when it last let go of the
 thumb (as the beam's), its twist there (:func:`.phase_one.twist_angle`) goes to

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from ..damping import dashpot_force, make_damped_integrator
 from ..forces import ViscousDamping
 from ..integrators import Integrator
-from ..invariant_euler import stretch_at_end
+from ..invariant_euler import stretch_work
 from ..system import State, System
 from .deck import CardState, Trial
 from .results import Budget
@@ -117,10 +117,7 @@ class Books:
         u1 = float(terms.stretch_energy.sum()) + float(terms.bend_energy.sum())
         du = self._remember(q1, u1) - self._elastic(q0)
         bend = self.beam.layout.gradient(np.zeros_like(terms.stretch_grad), terms.bend_grad)
-        e0, e1 = np.diff(q0, axis=0), np.diff(q1, axis=0)
-        _, gs, _ = stretch_at_end(e0, e1, self.beam.rest_lengths, self.beam.card.EA, False)
-        stretch = float(np.einsum("ea,ea->", gs[:, 2:], e1 - e0))
-        return float(bend @ (q1 - q0).ravel()) + stretch - du
+        return float(bend @ (q1 - q0).ravel()) + stretch_work(self.beam, q0, q1) - du
 
     def account(self, budget: Budget, system: System, s0: State, s1: State, v_start: Array,
                 reaction: Array, dt: float, scheme: Scheme, hand_forces=(),
