@@ -211,12 +211,13 @@ def _linearise(problems: dict[int, StepProblem], mats: dict, cards: list[int],
 
 
 def _newton_step(mats: dict, cards: list[int], lin: dict, g: Array, soft: Array,
-                 x: dict[int, Array]) -> Array | None:
+                 x: dict[int, Array], diagonal: list | None = None) -> Array | None:
     """One joint Newton step: each card's velocity update by back-substitution through
     its band Jacobian, the multipliers' from their Schur complement H = sum_k A_k J_k^-1
     gh P_k D_k^T + soft (Wriggers 2006, sec. 6.3), regularised by COMPLIANCE of its largest
     diagonal entry. Updates ``x`` in place; returns the multipliers' update, or None where
-    a card's Jacobian is singular."""
+    a card's Jacobian is singular. ``diagonal``, where given, receives H's diagonal (R,),
+    (m/s)/N: how far each row moves per newton of its multiplier."""
     n_rows = len(g)
     H = np.zeros((n_rows, n_rows))
     rhs = -g.copy()
@@ -230,6 +231,8 @@ def _newton_step(mats: dict, cards: list[int], lin: dict, g: Array, soft: Array,
         H[m.block] += m.A @ s[:, 1:]
         rhs[m.own] -= m.A @ s[:, 0]
     diag = np.abs(H.diagonal())
+    if diagonal is not None:
+        diagonal[:] = [diag]
     H.flat[::n_rows + 1] += soft + COMPLIANCE * max(float(diag.max(initial=0.0)), 1e-300)
     dlam = np.linalg.solve(H, rhs) if n_rows else rhs
     for k in cards:

@@ -27,7 +27,7 @@ from .energies import CURVATURE_MEASURES, DEFAULT_CURVATURE
 #: Integrators a scene may use: the energy budget needs their exact work expressions.
 SCENE_INTEGRATORS = ("energy-midpoint", "implicit-euler", "invariant-euler")
 #: Contact solvers of the scene (debspring.spring.run.CONTACT_SOLVERS).
-CONTACT_SOLVERS = ("mass-modification",)
+CONTACT_SOLVERS = ("mass-modification", "semismooth")
 #: Suits and ranks of card faces, e.g. "AS" ace of spades, "10H" ten of hearts.
 RANKS = ("A", "2", "3", "4", "5", "6", "7", "8", "9", "10", "J", "Q", "K")
 SUITS = ("S", "H", "D", "C")

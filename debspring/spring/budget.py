@@ -154,24 +154,37 @@ class Books:
     def _contacts(budget: Budget, trial: Trial, reaction: Array, dt: float, v: Array,
                   work) -> None:
         """The obstacles' normal and friction work, and the hand's through its rows."""
-        parts = trial.contacts.split_reaction(reaction)
-        held = np.zeros(len(v), bool)
-        for key, st in trial.contacts.states.items():
-            act = st.active
-            if not act.any():        # no work, no node held
-                continue
-            held |= act
-            n = st.normal
-            t = tangent_of(n)
-            rn, rt = parts[key]
-            budget.contact -= dt * float(np.sum(rn[act] * np.einsum("na,na->n", n, v)[act]))
-            budget.friction -= dt * float(np.sum(rt[act] * np.einsum("na,na->n", t, v)[act]))
+        normal, friction, held = trial.obstacle_work or Books.obstacle_work(trial, reaction, dt, v)
+        budget.contact -= normal
+        budget.friction -= friction
         for f in trial.friction_force.values():
             budget.friction -= work(f)
         # card-card forces (trial.extra) are booked by exchange(); base constraints
         # (fingers and roller of a held card): their reaction on nodes without contacts
         budget.hand += work(np.where(held[:, None], 0.0, reaction))
         budget.contact -= trial.reset_normal
+
+    @staticmethod
+    def obstacle_work(trial: Trial, reaction: Array, dt: float, v: Array
+                      ) -> tuple[float, float, NDArray[np.bool_]]:
+        """The work (J) of the obstacles' normal reactions and of their exact (stick/slip)
+        friction on a card over a step, at the scheme's velocities ``v`` (N, 2), m/s, and
+        the nodes (N,) that some obstacle holds. The obstacles stand still: their normal
+        reactions only take energy, but for what pushing a node out of a penetration
+        gives back (measured below 2e-6 J a step on the default scene)."""
+        parts = trial.contacts.split_reaction(reaction)
+        held = np.zeros(len(v), bool)
+        normal = friction = 0.0
+        for key, st in trial.contacts.states.items():
+            act = st.active
+            if not act.any():        # no work, no node held
+                continue
+            held |= act
+            n = st.normal
+            rn, rt = parts[key]
+            normal += dt * float(np.sum(rn[act] * np.einsum("na,na->n", n, v)[act]))
+            friction += dt * float(np.sum(rt[act] * np.einsum("na,na->n", tangent_of(n), v)[act]))
+        return normal, friction, held
 
     @staticmethod
     def contact_work(moving: list[CardState], trials: dict[int, Trial],

@@ -195,7 +195,7 @@ class _Passes:
                 # each with the scheme its pass was solved with
                 self.watch({k: (self.steps[k].state.positions, self.info[k][2]) for k in dirty
                             if not self.info[k][2].midpoint})
-            dirty = set().union(*(g for g in components(sorted(self.cards), self.links)
+            dirty = set().union(*(g for g in components(sorted(self.cards), self._known())
                                   if changed & set(g)))
         trials = {k: self._trial(k, c, resolved) for k, c in self.cards.items()}
         return StepOutcome(trials, self.systems, self.links, self.impact)
@@ -229,7 +229,7 @@ class _Passes:
             scheme = self.schemes.get(k) or self.schemes.setdefault(k, self.s.scheme(c))
             friction = cs.friction(self.obs[k], v_start if scheme.midpoint else None)
             self.info[k] = (cons, de_n, scheme, friction)
-        own = self.links.take(touching(self.links, dirty)) if len(self.links) else self.links
+        own = self._impact_links(dirty)
         kicks = np.zeros(len(own))
         reset = coupling.plastic_reset({k: self.starts[k] for k in dirty},
                                        {**weights, **self.still_w}, own, self.q0, self.s.h_c,
@@ -246,9 +246,22 @@ class _Passes:
         self._solve_components(problems)
         return self._update(dirty)
 
+    def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
+        """The card-card contacts whose approach the pass's plastic impact cancels: those
+        of the ``dirty`` cards."""
+        return self.links.take(touching(self.links, dirty)) if len(self.links) else self.links
+
     def _update(self, dirty: set[int]) -> set[int]:
         """Obstacles: join / leave / friction loads, per card; cards: the multipliers' signs
         and Coulomb's cone, then new penetrations."""
+        changed = self._update_obstacles(dirty)
+        self._update_links(changed)
+        self._detect(dirty, changed)
+        return changed
+
+    def _update_obstacles(self, dirty: set[int]) -> set[int]:
+        """The obstacles' join / leave / friction rules on each ``dirty`` card's trial; the
+        cards whose contacts changed."""
         changed: set[int] = set()
         for k in dirty:
             cons, de_n, scheme, friction = self.info[k]
@@ -269,23 +282,39 @@ class _Passes:
                 # landing's elastic energy as work of the floor, -2.5e-2 J in one step
                 self.schemes[k] = self.s.settling
                 changed.add(k)
+        return changed
+
+    def _update_links(self, changed: set[int]) -> None:
+        """The card-card rules on the trial: tensile contacts leave, Coulomb's cone
+        switches stick and slip; the cards they touch join ``changed``."""
         if len(self.links):
             _, slip = coupling.relative_velocity(self.links, {**self.still_v, **self.v_eval})
             before = self.links
             self.links, moved = coupling.apply_rules(self.links, self.s.mu, slip, self.let_go)
             changed.update(before.a[moved].tolist() + before.b[moved].tolist())
+
+    def _detect(self, dirty: set[int], changed: set[int]) -> None:
+        """New card-card contacts where a node of a trial lies inside another card; the
+        cards they join are added to ``changed``."""
         q1 = {**self.fixed, **{k: s.state.positions for k, s in self.steps.items()}}
         # pairs neither of whose cards moved since the last pass have nothing new
         pairs = [(a, b) for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed)
                  if a in dirty or b in dirty]
         for a, b in coupling.may_detect(pairs, self.q0, q1, self.s.h_c):
-            new = coupling.detect(a, b, self.q0, q1, self.s.h_c, self.links)
+            new = coupling.detect(a, b, self.q0, q1, self.s.h_c, self._known())
             if len(new):
-                self.links = self.links.join(new)
+                self._joined(new)
                 changed.update((a, b))
                 if a in self.sets:
                     self._lift_off_ground(self.sets[a], new)
-        return changed
+
+    def _known(self) -> coupling.CardContacts:
+        """The contacts a new detection must not repeat."""
+        return self.links
+
+    def _joined(self, new: coupling.CardContacts) -> None:
+        """Take the contacts a detection found."""
+        self.links = self.links.join(new)
 
     def _trial(self, k: int, c: CardState, resolved: bool) -> Trial:
         cons, de_n, scheme, friction = self.info[k]

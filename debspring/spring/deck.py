@@ -94,6 +94,7 @@ class Trial:
     scheme: Any = None         # the budget.Scheme it was stepped with
     card_reset: float = 0.0    # J, kinetic energy change of the card-card impact reset
     next_contacts: ContactSet | None = None
+    obstacle_work: tuple | None = None   # Books.obstacle_work of the step, once computed
 
 
 @dataclass

@@ -30,12 +30,13 @@ from .obstacles import Obstacles
 from .recording import Recorder
 from .results import Budget, CardSummary, PhaseOne, SpringError, SpringResult
 from .scheduler import Scheduler
+from .semismooth_contact import SemismoothContact
 from .sleeping import Sleeping
 from .step import ClusterStep
 from .world import World
 
 #: Contact solvers by the name of ``model.contact``.
-CONTACT_SOLVERS = {"mass-modification": MassModificationContact}
+CONTACT_SOLVERS = {"mass-modification": MassModificationContact, "semismooth": SemismoothContact}
 
 
 class Interrupted(SpringError):

@@ -11,7 +11,8 @@ It is then accepted, or halved (a ConvergenceError the scheduler catches) where
   through the other card between its nodes, where no contact row could see it);
 * an implicit Euler step creates energy through the curvature of the elastic energy along
   it (a card turned far in one step: IE_ENERGY_SLACK);
-* card-card contacts do net work on the cards (CONTACT_ENERGY_SLACK);
+* card-card contacts do net work on the cards (CONTACT_ENERGY_SLACK), or the obstacles'
+  normal reactions do work on a card (OBSTACLE_ENERGY_SLACK);
 * a card-card contact ends deeper than CONTACT_TOLERANCE (or, where it started deeper,
   deeper than at its start: halving does not change a depth that other rows squeeze in).
 
@@ -48,6 +49,12 @@ IE_ENERGY_SLACK = 1e-5
 #: impacts and friction only take energy, and what the gap-closing rows put back is of
 #: order 1e-9 J.
 CONTACT_ENERGY_SLACK = 1e-6
+#: Work (J) the obstacles' normal reactions may do on a card in a step before it is
+#: halved: they stand still, and pushing nodes out of a penetration gives back below
+#: 2e-6 J (the default scene). A node that joined the floor, left and joined again within
+#: one step stays held even where it is pulled (the rules' way to end the passes); on a
+#: card landing flat at 3 m/s the floor so gave it 3e-3 J in one step.
+OBSTACLE_ENERGY_SLACK = 1e-5
 
 
 class ClusterStep:
@@ -173,6 +180,16 @@ class ClusterStep:
                 raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
                                        time=t, dt=dt, residual=made)
             forced = True
+        for c in moving:
+            tr = out.trials[c.index]
+            _, _, v = tr.scheme.point(c.state, tr.state, tr.v_start)
+            tr.obstacle_work = self.books.obstacle_work(tr, tr.reaction, dt, v)
+            given = tr.obstacle_work[0]
+            if given > OBSTACLE_ENERGY_SLACK:
+                if not last:
+                    raise ConvergenceError(f"the obstacles give a card {given:.3g} J in a step",
+                                           time=t, dt=dt, residual=given)
+                forced = True
         # kept at the smallest step although it makes energy: counted, as deep steps are
         self.deck.stats["forced"] += int(forced)
         deepest = coupling.depth(out.links, q1, self.h_c)

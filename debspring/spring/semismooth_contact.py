@@ -1,0 +1,146 @@
+"""The semismooth contact solver: card-card contact and Coulomb friction resolved inside
+each joint Newton solve (:mod:`debspring.semismooth`), obstacles by mass modification.
+
+At the start of a step every node that may reach another card within it becomes a
+candidate contact: a node whose predicted end position (its start position advanced by
+its start velocity over the step) lies within CANDIDATE_GAP of the other card's face.
+The candidates and the contacts kept from the last step are the rows of one semismooth
+solve, which finds which are active and which stick or slip. The plastic impact at the
+step's start (:func:`debspring.card_impact.plastic_reset`) acts on the kept contacts and
+on the candidates whose approach would close their gap within the step. Active-set passes
+are left only for what the solve cannot see: the obstacles' rules (the floor, the thumb,
+the stack; :mod:`debspring.contact_rules`), and a node that goes through another card
+where no candidate was (a new contact, as the mass-modification solver finds it; found a
+second time within a step it stays active for the rest of it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import coupling
+from ..contact_rows import _relative, make_rows
+from ..errors import ConvergenceError
+from ..obstacles import closest_on_polyline
+from ..semismooth import semismooth_solve
+from .contact_solver import CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, _Passes, box_pairs
+from .deck import components, touching
+
+#: Predicted gap (m) within which a node becomes a candidate contact of a step.
+CANDIDATE_GAP = 3e-4
+
+
+class SemismoothContact(MassModificationContact):
+    """Card-card contact by a semismooth Newton on its complementarity conditions;
+    obstacles by mass modification (as :class:`MassModificationContact`)."""
+
+    def step(self, moving, dt, links, fixed, may_halve=True, watch=None, closing=None) -> StepOutcome:
+        return _SemismoothPasses(self, moving, dt, links, fixed, may_halve, watch, closing).solve()
+
+
+def _keys(contacts: coupling.CardContacts) -> list[tuple[int, int, int]]:
+    return list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
+
+
+class _SemismoothPasses(_Passes):
+    """The passes of one step with the card-card active set inside each solve: the
+    candidates (``cands``, inactive contacts) live beside the active ``links``."""
+
+    def __init__(self, *args) -> None:
+        super().__init__(*args)
+        self.through: set[tuple[int, int, int]] = set()
+        self.pinned: set[tuple[int, int, int]] = set()
+        self.cands = self._candidates()
+
+    def _candidates(self) -> coupling.CardContacts:
+        """The nodes that may reach another card within the step (module docstring)."""
+        dt, h = self.dt, self.s.h_c
+        pred = {**self.fixed, **{k: c.state.positions + dt * c.state.velocities
+                                 for k, c in self.cards.items()}}
+        out = coupling.CardContacts.empty()
+        pairs = box_pairs(sorted(self.cards), pred, 2.0 * h + CANDIDATE_GAP, self.fixed)
+        for a, b in coupling.may_detect(pairs, self.q0, pred, h, -CANDIDATE_GAP):
+            new = coupling.detect(a, b, self.q0, pred, h, self.links.join(out), -CANDIDATE_GAP)
+            if len(new):
+                out = out.join(new)
+        return out
+
+    def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
+        own = super()._impact_links(dirty)
+        cands = self.cands.take(touching(self.cands, dirty)) if len(self.cands) else self.cands
+        if not len(cands):
+            return own
+        # a candidate whose approach closes its gap within the step meets the other card
+        rows = make_rows(cands, 0.0)
+        gap = _relative(cands, rows, self.q0) - self.s.h_c
+        v = {**self.still_v, **{k: self.starts[k] for k in dirty}}
+        approach = _relative(cands, rows, v)
+        return own.join(cands.take(approach * self.dt + gap < 0.0))
+
+    def _solve_components(self, problems: dict) -> None:
+        everything = self.links.join(self.cands)
+        n_links = len(self.links)
+        options = self.s.flying.integrator.newton_options
+        links, cands = [self.links.take(~touching(self.links, problems))], \
+            [self.cands.take(~touching(self.cands, problems))]
+        pinned = np.array([key in self.pinned for key in _keys(everything)], bool) \
+            if self.pinned else None
+        for group in components(sorted(problems), everything):
+            mask = touching(everything, group) if len(everything) else np.zeros(0, bool)
+            if len(group) == 1 and not mask.any():
+                self._solve_alone(group[0], problems[group[0]], options)
+                continue
+            sub = everything.take(mask)
+            active = np.flatnonzero(mask) < n_links
+            sol = semismooth_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
+                                   CONTACT_COMPLIANCE, active,
+                                   start={k: self.warm[k] for k in group if k in self.warm},
+                                   fixed=self.fixed, closing=self.closing,
+                                   pinned=None if pinned is None else pinned[mask])
+            if sol is None:
+                p = problems[group[0]]
+                raise ConvergenceError(f"the semismooth step of cards {group} did not converge",
+                                       time=p.state.t, dt=p.dt, residual=float("inf"))
+            for k in group:
+                self.steps[k] = problems[k].finish(sol.x[k], sol.iterations)
+                self.warm[k] = sol.x[k]
+                self.joint["normal"][k] = sol.normal[k]
+                self.joint["tangential"][k] = sol.tangential[k]
+            sub.stick[:], sub.slip[:] = sol.stick, sol.slip
+            sub.force_n[:], sub.force_t[:] = sol.force_n, sol.force_t
+            links.append(sub.take(sol.active))
+            cands.append(sub.take(~sol.active))
+        self.links = _concat(links)
+        self.cands = _concat(cands)
+
+    def _update_links(self, changed: set[int]) -> None:
+        """The solve left every candidate consistent; a candidate that the rows' linear
+        gap let through the other card (its true distance there is less than the contact
+        thickness by more than coupling.JOIN_DEPTH) is dropped and found again by
+        detection, with the trial's geometry."""
+        if not len(self.cands):
+            return
+        q1 = {**self.fixed, **{k: s.state.positions for k, s in self.steps.items()}}
+        keep = np.ones(len(self.cands), bool)
+        for a, b in set(zip(self.cands.a.tolist(), self.cands.b.tolist())):
+            m = np.flatnonzero((self.cands.a == a) & (self.cands.b == b))
+            dist = closest_on_polyline(q1[a][self.cands.node[m]], q1[b])[0]
+            keep[m[self.s.h_c - dist > coupling.JOIN_DEPTH]] = False
+        if not keep.all():
+            self.cands = self.cands.take(keep)
+
+    def _known(self) -> coupling.CardContacts:
+        return self.links.join(self.cands)
+
+    def _joined(self, new: coupling.CardContacts) -> None:
+        keys = _keys(new)
+        self.pinned.update(key for key in keys if key in self.through)
+        self.through.update(keys)
+        self.links = self.links.join(new)
+
+
+def _concat(parts: list[coupling.CardContacts]) -> coupling.CardContacts:
+    out = parts[0]
+    for p in parts[1:]:
+        out = out.join(p)
+    return out
