@@ -136,12 +136,13 @@ class _Rates:
         rows = _all_rows(contacts)
         self.m = len(contacts)
         self.cards = {}
+        ca, cb = contacts.a[rows.contact], contacts.b[rows.contact]
         for k in cards:
-            pat = _RowPattern(contacts, rows, k, problems[k].system.beam.n_nodes)
-            own = np.flatnonzero(pat.on_a | pat.on_b)
+            # each card's own rows only: a pile has many rows, each on two cards
+            own = np.flatnonzero((ca == k) | (cb == k))
             at = np.full(2 * self.m, -1)
             at[own] = np.arange(len(own))
-            D = pat.matrix(rows.e)[own]
+            D = _RowPattern(contacts, rows.take(own), k, problems[k].system.beam.n_nodes).matrix(rows.e[own])
             self.cards[k] = (own, at, problems[k].stencil.beta_end * D, D)
         self.c = _row_targets(problems, contacts, rows, cards, thickness, fixed, closing)
         self.soft = _row_softness(problems, contacts, rows, cards, compliance)
@@ -308,8 +309,10 @@ class _State:
         stick &= active
         changed = (active != self.active) | (active & ((stick != self.stick)
                                                        | (~stick & (slip != self.slip))))
-        # a contact switched on to slip keeps the friction force the stick had
-        self.lam_t = np.where(active & stick, self.lam_t, 0.0)
+        # a slip that sticks starts from the friction force it carried
+        was_slip = self.active & ~self.stick
+        self.lam_t = np.where(active & stick, np.where(was_slip, friction * self.slip * self.lam_n,
+                                                       self.lam_t), 0.0)
         self.lam_n = np.where(active, self.lam_n, 0.0)
         self.active, self.stick, self.slip = active, stick, slip
         self.switches += changed

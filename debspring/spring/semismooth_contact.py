@@ -27,7 +27,7 @@ from .contact_solver import CONTACT_COMPLIANCE, MassModificationContact, StepOut
 from .deck import components, touching
 
 #: Predicted gap (m) within which a node becomes a candidate contact of a step.
-CANDIDATE_GAP = 3e-4
+CANDIDATE_GAP = 1e-4
 
 
 class SemismoothContact(MassModificationContact):
