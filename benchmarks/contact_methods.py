@@ -145,11 +145,13 @@ def _summary(name: str, deck, members: list[int], walls: list[float], linearisat
 
 
 def make_snapshot(n_cards: int, at: float, folder: Path) -> str:
-    """Run the default scene's deck of ``n_cards`` to ``at`` s and return the path of the
-    snapshot of its first world step ending there."""
+    """Run the default scene's deck of ``n_cards`` to ``at`` s, with the paper's contact
+    solver (mass-modification: the method this benchmark lays beside the barrier), and
+    return the path of the snapshot of its first world step ending there."""
     from . import deck_cost
     snaps = folder / "snapshots"
-    deck_cost.run(n_cards, snapshots=snaps, window=(at, at + 2e-3), max_time=at)
+    deck_cost.run(n_cards, snapshots=snaps, window=(at, at + 2e-3), max_time=at,
+                  contact="mass-modification")
     found = sorted(snaps.glob("step-*.pkl"))
     if not found:
         raise RuntimeError(f"the deck of {n_cards} cards wrote no snapshot at {at} s "

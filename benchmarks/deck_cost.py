@@ -75,14 +75,16 @@ class ClusterTimes:
 
 
 def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | None = None,
-        window: tuple[float, float] = (0.0, 0.0), max_time: float | None = None) -> dict:
+        window: tuple[float, float] = (0.0, 0.0), max_time: float | None = None,
+        contact: str | None = None) -> dict:
     """Run the default scene with ``n_cards`` cards; its per-step table and figures.
     ``snapshots``: a folder for the pickled machinery after each world step ending within
     ``window`` (s); ``max_time``: the scene's flight.max_time (s after the first release),
-    to stop early."""
+    to stop early; ``contact``: the contact solver (model.contact; None: the scene's)."""
     from debspring import load_scene
     flight = {} if max_time is None else {"max_time": max_time}
-    scene = load_scene("default").replace(deck={"n_cards": n_cards}, flight=flight,
+    model = {} if contact is None else {"contact": contact}
+    scene = load_scene("default").replace(deck={"n_cards": n_cards}, flight=flight, model=model,
                                           output={"render": False, "progress": False})
     rows: list[tuple[float, float, int, int, int]] = []
     spring = _Snapshots(scene, snapshots, window, progress=False, wall_limit=wall_limit)
@@ -102,7 +104,7 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
     fit = np.polyfit(table[:, 2], table[:, 1], 1) if len(table) > 2 else (np.nan, np.nan)
     s = res.summary()
     figures = {
-        "cards": n_cards, "status": res.status, "message": res.message, "wall_time_s": wall,
+        "cards": n_cards, "contact": scene.model.contact, "status": res.status, "message": res.message, "wall_time_s": wall,
         "simulated_s": float(res.times[-1] - res.times[0]), "world_steps": res.steps,
         "released": sum(c["release_time"] is not None for c in s["cards"]),
         "landed": sum(c["first_ground_time"] is not None for c in s["cards"]),
@@ -199,9 +201,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--snapshot-window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
                     help="pickle the stepping machinery after each world step ending between T0 "
                          "and T1 s into OUT/snapshots (replay: python -m benchmarks.replay_step)")
+    ap.add_argument("--contact", default=None, help="the contact solver (model.contact; default: the scene's)")
     args = ap.parse_args(argv)
     snaps = Path(args.out) / "snapshots" if args.snapshot_window else None
-    data = run(args.cards, args.wall_limit, snaps, tuple(args.snapshot_window or (0.0, 0.0)))
+    data = run(args.cards, args.wall_limit, snaps, tuple(args.snapshot_window or (0.0, 0.0)),
+               contact=args.contact)
     write(Path(args.out), data)
     print(json.dumps(data["figures"], indent=2))
     return 0

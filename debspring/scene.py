@@ -106,8 +106,13 @@ class ModelConfig:
     "invariant-euler" takes the stretching force in the edge invariant |e|^2 so that no
     step makes energy that way (:mod:`debspring.invariant_euler`). Either's own
     dissipation is booked as "numerical".
-    contact ("mass-modification"): the contact solver, the paper's (obstacles by mass
-    modification, card-card rows of a joint solve; :mod:`debspring.spring.contact_solver`).
+    contact ("semismooth"): the contact solver. Both take the obstacles (floor, thumb,
+    stack) by mass modification; "semismooth" resolves card-card contact and Coulomb
+    friction inside each joint Newton solve, over the candidate contacts of a step
+    (:mod:`debspring.spring.semismooth_contact`); "mass-modification", the paper's, holds
+    the contacts of each active-set pass as fixed rows of the joint solve and iterates
+    the passes (:mod:`debspring.spring.contact_solver`). On the 52-card deck the
+    semismooth solver takes 0.89 of the time (docs/deck).
     kind ("beam"): the card model, the planar beam or "plate", the 3-D plate of
     :mod:`debspring.plate` (one card; :func:`debspring.plate.spring.plate_spring`) on a
     mesh of nx (13) nodes along the length by ny (9) across the width, each >= 3."""
@@ -118,7 +123,7 @@ class ModelConfig:
     axial_damping: float = 3e-5
     bending_damping: float = 3e-5
     landing_integrator: str = "invariant-euler"
-    contact: str = "mass-modification"
+    contact: str = "semismooth"
     kind: str = "beam"
     nx: int = 13
     ny: int = 9

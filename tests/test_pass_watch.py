@@ -1,7 +1,8 @@
 """The contact solver's pass watch (debspring.spring.contact_solver.Watch) through the solver
 interface: it sees the trial of every pass that another pass follows, and what it raises
 stops the passes (the cluster step's implicit Euler check raises ConvergenceError). A card dropped fast and tilted onto a sleeping card needs several passes
-(its nodes meet the card one after another)."""
+(its nodes meet the card one after another) with the paper's solver (mass-modification:
+the semismooth solver resolves the card-card contacts within one pass)."""
 
 import numpy as np
 import pytest
@@ -20,7 +21,8 @@ class _Stop(Exception):
 
 def _drop():
     scene = load_scene("default").replace(
-        deck={"n_cards": 1}, model={"n_nodes": 13}, flight={"air_density": 0.0},
+        deck={"n_cards": 1}, model={"n_nodes": 13, "contact": "mass-modification"},
+        flight={"air_density": 0.0},
         output={"render": False, "progress": False})
     sim = CardSpring(scene)
     w = sim.world

@@ -8,7 +8,7 @@ import pytest
 from debspring import card_spring
 from debspring.errors import ConvergenceError
 from debspring.scene import Scene
-from debspring.spring import CardSpring, MassModificationContact, SpringError
+from debspring.spring import CONTACT_SOLVERS, CardSpring, SpringError
 from debspring.spring.bending import Bending
 
 SMALL = dict(model={"n_nodes": 15}, output={"render": False, "progress": False})
@@ -95,7 +95,8 @@ def test_impossible_scenes_fail_before_anything_runs(change, match, monkeypatch)
 
 def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
     """A Newton failure in flight: SpringError with the time and the phase, files kept."""
-    orig = MassModificationContact.step
+    solver = CONTACT_SOLVERS[Scene().model.contact]       # the default scene's
+    orig = solver.step
 
     def failing(self, moving, dt, links, fixed, *options, **named):
         c = moving[0]
@@ -104,7 +105,7 @@ def test_failure_mid_run_keeps_output_and_says_where(tmp_path, monkeypatch):
         return orig(self, moving, dt, links, fixed, *options, **named)
 
     # the contact solver is the interface every step goes through
-    monkeypatch.setattr(MassModificationContact, "step", failing)
+    monkeypatch.setattr(solver, "step", failing)
     with pytest.raises(SpringError) as e:
         card_spring(Scene().replace(deck={"n_cards": 1}, **SMALL), out=tmp_path)
     assert "phase 3" in str(e.value) and e.value.time > 0.2

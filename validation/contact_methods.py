@@ -1,13 +1,17 @@
-"""Section 9: the paper's contact and the barrier contact side by side on one scene.
+"""Section 9: the paper's contact, the semismooth contact and the barrier contact side by
+side on one scene.
 
 The scene: a poker card (25 nodes) lying on the floor, and a second one dropped flat onto
-it from 5 mm, in still air. Both methods start from the same states and step at the
+it from 5 mm, in still air. The methods start from the same states and step at the
 scene's flight step until both cards are at rest:
 
 * ``mass-modification``: the deck engine (:mod:`debspring.spring`), the paper's obstacles
   by mass modification and card-card rows with active-set passes; the lower card sleeps
   and is a still partner of infinite mass, waking only if its support cannot hold the
   load (it holds: the card lands flat).
+* ``semismooth``: the deck engine with the scene's default contact solver, the same
+  obstacles and the card-card active set inside each Newton solve
+  (:mod:`debspring.spring.semismooth_contact`).
 * ``barrier``: :class:`debspring.barrier_contact.BarrierStep`, IPC's barrier and lagged
   friction in one Newton solve a step, both cards moving, the floor a still polyline, the
   contact band that of ``benchmarks/contact_methods.py`` (mid-lines at most 10 um closer
@@ -15,7 +19,7 @@ scene's flight step until both cards are at rest:
 
 Independent of either, the closed form: at rest the dropped card lies a contact thickness
 h above the lower one, and that one on the floor (its mid-line h/2 above it). The section
-checks both methods against it and against the issue's penetration bound; it reports
+checks each method against it and against the issue's penetration bound; it reports
 their Newton linearisations and wall times beside (speed is a benchmark's business, not
 a check's). Without ipctk (the ``ipc`` extra) the barrier half is skipped, and says so.
 """
@@ -72,15 +76,16 @@ def _cards(world):
     return lower, upper, floor, h
 
 
-def drop_mass_modification() -> dict:
-    """The drop through the deck engine: the dropped card's deepest approach into the
-    thickness (m), its rest gap above the lower card less h (m), the lower card's rest
-    height error (m), steps, linearisations and wall time (s)."""
+def drop_mass_modification(contact: str = "mass-modification") -> dict:
+    """The drop through the deck engine with the ``contact`` solver (model.contact): the
+    dropped card's deepest approach into the thickness (m), its rest gap above the lower
+    card less h (m), the lower card's rest height error (m), steps, linearisations and
+    wall time (s)."""
     from debspring.constraints import Constraints
     from debspring.contact import ContactSet
     from debspring.spring import FLIGHT, REST, CardSpring, CardState, CardSummary, Deck
     from debspring.system import State
-    sim = CardSpring(_scene())
+    sim = CardSpring(_scene().replace(model={"contact": contact}))
     w = sim.world
     lower, upper, floor, h = _cards(w)
     n = w.beam.n_nodes
@@ -104,7 +109,7 @@ def drop_mass_modification() -> dict:
             deepest = max(deepest, -float(gap.min()))
     wall = time.perf_counter() - tic
     rest_gap = float(np.mean(falling.state.positions[:, 1] - below.state.positions[:, 1])) - h
-    return {"method": "mass-modification", "at_rest": falling.phase == REST, "steps": steps,
+    return {"method": contact, "at_rest": falling.phase == REST, "steps": steps,
             "deepest_m": deepest, "rest_gap_m": rest_gap,
             "lower_rest_error_m": float(np.max(np.abs(below.state.positions[:, 1] - floor))),
             "linearisations": count.n, "wall_s": wall}
@@ -155,15 +160,18 @@ def run(section: Section, level: str, tolerances: Tolerances) -> None:
     section.text.append(
         "A poker card (25 nodes) lies on the floor; a second one is dropped flat onto it "
         f"from {DROP * 1e3:.0f} mm in still air. The paper's contact (mass modification, "
-        "card-card rows, active-set passes; the lower card asleep, a still partner) and the "
-        "barrier contact (IPC through ipctk: one Newton solve a step, no passes; both cards "
+        "card-card rows, active-set passes; the lower card asleep, a still partner), the "
+        "semismooth contact (the scene's default: the card-card active set inside each "
+        "Newton solve) and the barrier contact (IPC through ipctk: one Newton solve a step, no passes; both cards "
         "moving; a contact band of 10 um) start from the same states and step "
         "at the scene's flight step until the dropped card is at rest. The closed form: at "
         "rest it lies one contact thickness h above the lower card, and that one on the "
         "floor. Linearisations and wall times are shown, not checked (speed is the "
-        "benchmarks' business: `python -m benchmarks.contact_methods` lays both methods "
-        "side by side on a pile of the deck, docs/deck/README.md has its figures).")
-    results = [drop_mass_modification()]
+        "benchmarks' business: `python -m benchmarks.contact_methods` lays the paper's "
+        "contact and the barrier side by side on a pile of the deck, and "
+        "`python -m benchmarks.deck_cost --contact NAME` runs the deck with either scene "
+        "solver; docs/deck/README.md has their figures).")
+    results = [drop_mass_modification("mass-modification"), drop_mass_modification("semismooth")]
     try:
         results.append(drop_barrier())
     except ImportError as exc:
@@ -176,7 +184,7 @@ def run(section: Section, level: str, tolerances: Tolerances) -> None:
                       ["method", "at rest", "steps", "deepest into h, m", "rest gap - h, m",
                        "lower card's height error, m", "linearisations", "wall, s"], rows)
     for r in results:
-        name = "paper" if r["method"] == "mass-modification" else "barrier"
+        name = {"mass-modification": "paper"}.get(r["method"], r["method"])
         if not r["at_rest"]:
             section.error = f"the {r['method']} drop did not come to rest in {r['steps']} steps"
             continue

@@ -22,6 +22,7 @@ Rooms of the package, one concept each:
 
 from .budget import Books, Scheme
 from .contact_solver import CONTACT_COMPLIANCE, ContactSolver, MassModificationContact
+from .semismooth_contact import SemismoothContact
 from .deck import FLIGHT, HELD, PHASE_NUMBER, RELEASE, REST, CardState, Deck
 from .results import Budget, CardSummary, PhaseOne, SpringError, SpringResult
 from .run import CONTACT_SOLVERS, CardSpring, Interrupted, card_spring
@@ -30,6 +31,6 @@ from .world import QuadraticDrag, World
 __all__ = [
     "card_spring", "SpringResult", "SpringError", "Interrupted", "CardSummary", "PhaseOne",
     "Budget", "CardSpring", "World", "Deck", "CardState", "Books", "Scheme", "ContactSolver",
-    "MassModificationContact", "CONTACT_SOLVERS", "CONTACT_COMPLIANCE", "QuadraticDrag",
+    "MassModificationContact", "SemismoothContact", "CONTACT_SOLVERS", "CONTACT_COMPLIANCE", "QuadraticDrag",
     "HELD", "RELEASE", "FLIGHT", "REST", "PHASE_NUMBER",
 ]

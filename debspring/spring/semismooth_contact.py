@@ -70,12 +70,16 @@ class _SemismoothPasses(_Passes):
         cands = self.cands.take(touching(self.cands, dirty)) if len(self.cands) else self.cands
         if not len(cands):
             return own
-        # a candidate whose approach closes its gap within the step meets the other card
+        # a candidate whose approach closes its gap within the step meets the other card;
+        # one that starts inside it (a covered node, or one let through) is no contact
+        # yet: an impulse closing its depth at the step's start would push the cards
+        # apart, and give them energy (1.5e-6 J in a step of 16 us on the suit); its row
+        # closes the depth over the step if the solve takes it
         rows = make_rows(cands, 0.0)
         gap = _relative(cands, rows, self.q0) - self.s.h_c
         v = {**self.still_v, **{k: self.starts[k] for k in dirty}}
         approach = _relative(cands, rows, v)
-        return own.join(cands.take(approach * self.dt + gap < 0.0))
+        return own.join(cands.take((approach * self.dt + gap < 0.0) & (gap > 0.0)))
 
     def _solve_components(self, problems: dict) -> None:
         everything = self.links.join(self.cands)

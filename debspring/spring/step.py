@@ -17,8 +17,8 @@ It is then accepted, or halved (a ConvergenceError the scheduler catches) where
   deeper than at its start: halving does not change a depth that other rows squeeze in).
 
 At the smallest step (MAX_HALVINGS) the run goes on and the step is counted: as
-unresolved, deep, or forced (it makes energy by the implicit Euler or the card-contact
-check).
+unresolved, deep, or forced (it makes energy by the implicit Euler, the card-contact
+or the obstacle check).
 """
 
 from __future__ import annotations
