@@ -163,10 +163,18 @@ class _PieceRows(_CardRows):
     ``partner`` (R,) that tangent's candidate row."""
 
     def __init__(self, p: StepProblem, card: tuple, at: NDArray[np.int64], friction_of: Array,
-                 partner: NDArray[np.int64]) -> None:
+                 partner: NDArray[np.int64], before: _PieceRows | None = None) -> None:
         own_full, where, A, D = card
         sel = where[at]
         self.own = own = np.flatnonzero(sel >= 0)
+        self.block = slice(None) if len(own) == len(at) else np.ix_(own, own)
+        # the card's rows as they were (a pile's active set changes on a few cards): only
+        # their places among the piece's rows moved
+        self.key = (at[own], friction_of[own])
+        if before is not None and np.array_equal(before.key[0], self.key[0]) and \
+                np.array_equal(before.key[1], self.key[1]):
+            self.A, self.D, self.normal_D, self._rhs = before.A, before.D, before.normal_D, before._rhs
+            return
         rows = sel[own]
         normal = partner[own] >= 0
         self.A = A[rows]
@@ -175,7 +183,6 @@ class _PieceRows(_CardRows):
         tangent = D[where[np.where(normal, partner[own], at[own])]]
         self.D = D[rows] + friction_of[own][:, None] * tangent
         n = p.system.beam.n_nodes
-        self.block = slice(None) if len(own) == len(at) else np.ix_(own, own)
         self._rhs = np.zeros((2 * n, len(own) + 1), order="F")
         self._rhs[:, 1:] = _project_columns(p, p.gh * self.D.T)
 
@@ -210,7 +217,7 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
         g = rates(x)
         moved = state.decide(g, rates.soft, rho, friction, pinned)
         if piece is None or moved:
-            piece = _piece(problems, contacts, state, friction, rates, cards)
+            piece = _piece(problems, contacts, state, friction, rates, cards, piece)
         lam = state.multipliers(piece)
         linearised = _linearise(problems, piece.mats, cards, x, lam, tol)
         if linearised is None:
@@ -240,9 +247,10 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
 
 
 def _piece(problems, contacts: CardContacts, state: _State, friction: float, rates: _Rates,
-           cards: list[int]) -> _Piece:
+           cards: list[int], before: _Piece | None = None) -> _Piece:
     """The rows of the active set of ``state``, in make_rows' order (a normal row per
-    active contact, then a tangential row per sticking one)."""
+    active contact, then a tangential row per sticking one); a card whose rows are those
+    of the piece ``before`` keeps their matrices."""
     m = len(contacts)
     idx = np.flatnonzero(state.active)
     ts = idx[state.stick[idx]] if friction > 0.0 else idx[:0]
@@ -250,7 +258,8 @@ def _piece(problems, contacts: CardContacts, state: _State, friction: float, rat
     partner = np.concatenate([m + idx, np.full(len(ts), -1)])
     slipping = ~state.stick[idx] & (friction > 0.0)
     friction_of = np.concatenate([friction * state.slip[idx] * slipping, np.zeros(len(ts))])
-    mats = {k: _PieceRows(problems[k], rates.cards[k], at, friction_of, partner) for k in cards}
+    mats = {k: _PieceRows(problems[k], rates.cards[k], at, friction_of, partner,
+                          None if before is None else before.mats[k]) for k in cards}
     return _Piece(m, idx, at, mats, rates.c[at], rates.soft[at])
 
 

@@ -300,10 +300,13 @@ class _Passes:
         # pairs neither of whose cards moved since the last pass have nothing new
         pairs = [(a, b) for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed)
                  if a in dirty or b in dirty]
+        known = None
         for a, b in coupling.may_detect(pairs, self.q0, q1, self.s.h_c):
-            new = coupling.detect(a, b, self.q0, q1, self.s.h_c, self._known())
+            known = self._known() if known is None else known
+            new = coupling.detect(a, b, self.q0, q1, self.s.h_c, known)
             if len(new):
                 self._joined(new)
+                known = known.join(new)
                 changed.update((a, b))
                 if a in self.sets:
                     self._lift_off_ground(self.sets[a], new)

@@ -57,13 +57,20 @@ class _SemismoothPasses(_Passes):
         dt, h = self.dt, self.s.h_c
         pred = {**self.fixed, **{k: c.state.positions + dt * c.state.velocities
                                  for k, c in self.cards.items()}}
-        out = coupling.CardContacts.empty()
+        found: dict[tuple[int, int], coupling.CardContacts] = {}
         pairs = box_pairs(sorted(self.cards), pred, 2.0 * h + CANDIDATE_GAP, self.fixed)
+        links = self.links
         for a, b in coupling.may_detect(pairs, self.q0, pred, h, -CANDIDATE_GAP):
-            new = coupling.detect(a, b, self.q0, pred, h, self.links.join(out), -CANDIDATE_GAP)
+            # detect reads the contacts of the pair alone (either way round): a pile has
+            # many, and a copy of all of them a pair cost more than the detection
+            mine = ((links.a == a) & (links.b == b)) | ((links.a == b) & (links.b == a))
+            existing = links.take(mine)
+            if (b, a) in found:
+                existing = existing.join(found[(b, a)])
+            new = coupling.detect(a, b, self.q0, pred, h, existing, -CANDIDATE_GAP)
             if len(new):
-                out = out.join(new)
-        return out
+                found[(a, b)] = new
+        return _concat([coupling.CardContacts.empty(), *found.values()])
 
     def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
         own = super()._impact_links(dirty)
