@@ -376,18 +376,24 @@ class _Passes:
                                        compliance=CONTACT_COMPLIANCE,
                                        start={k: self.warm[k] for k in group if k in self.warm},
                                        fixed=self.fixed, closing=self.closing)
-            if sol is None:
-                p = problems[group[0]]
-                raise ConvergenceError(f"the joint step of cards {group} did not converge",
-                                       time=p.state.t, dt=p.dt, residual=float("inf"))
-            for k in group:
-                self.steps[k] = problems[k].finish(sol.x[k], sol.iterations)
-                self.warm[k] = sol.x[k]
-                self.joint["normal"][k] = sol.normal[k]
-                self.joint["tangential"][k] = sol.tangential[k]
+            self._take_joint(group, problems, sol, "joint")
             coupling.store_forces(sub, self.s.mu, sol.force)
             links.force_n[mask] = sub.force_n
             links.force_t[mask] = sub.force_t
+
+    def _take_joint(self, group: list[int], problems: dict, sol, what: str) -> None:
+        """Keep the ``what`` ("joint", "semismooth") solve ``sol`` of the cards ``group``:
+        their steps, warm starts and card-card forces; raise ConvergenceError (the step is
+        halved) where it did not converge (None)."""
+        if sol is None:
+            p = problems[group[0]]
+            raise ConvergenceError(f"the {what} step of cards {group} did not converge",
+                                   time=p.state.t, dt=p.dt, residual=float("inf"))
+        for k in group:
+            self.steps[k] = problems[k].finish(sol.x[k], sol.iterations)
+            self.warm[k] = sol.x[k]
+            self.joint["normal"][k] = sol.normal[k]
+            self.joint["tangential"][k] = sol.tangential[k]
 
     def _solve_alone(self, k: int, p, options) -> None:
         p.extra = None

@@ -20,7 +20,6 @@ import numpy as np
 
 from .. import coupling
 from ..contact_rows import _relative, make_rows
-from ..errors import ConvergenceError
 from ..obstacles import closest_on_polyline
 from ..semismooth import semismooth_solve
 from .contact_solver import CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, _Passes, box_pairs
@@ -108,15 +107,7 @@ class _SemismoothPasses(_Passes):
                                    start={k: self.warm[k] for k in group if k in self.warm},
                                    fixed=self.fixed, closing=self.closing,
                                    pinned=None if pinned is None else pinned[mask])
-            if sol is None:
-                p = problems[group[0]]
-                raise ConvergenceError(f"the semismooth step of cards {group} did not converge",
-                                       time=p.state.t, dt=p.dt, residual=float("inf"))
-            for k in group:
-                self.steps[k] = problems[k].finish(sol.x[k], sol.iterations)
-                self.warm[k] = sol.x[k]
-                self.joint["normal"][k] = sol.normal[k]
-                self.joint["tangential"][k] = sol.tangential[k]
+            self._take_joint(group, problems, sol, "semismooth")
             sub.stick[:], sub.slip[:] = sol.stick, sol.slip
             sub.force_n[:], sub.force_t[:] = sol.force_n, sol.force_t
             links.append(sub.take(sol.active))
