@@ -9,6 +9,7 @@ Rooms of the package, one concept each:
 ``bending``               phase I, the PD hand (paper figure 1)
 ``obstacles``             what holds each card by mass modification
 ``contact_solver``        the contact-solver interface and the paper's implementation
+``semismooth_contact``    the default one: card-card active set inside the Newton solve
 ``step``                  one accepted step of a cluster and its acceptance checks
 ``scheduler``             world steps: clusters (islands), multi-rate steps, halving
 ``sleeping``              when a card sleeps, and what wakes it
