@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step,contacts] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step,contacts,solvers] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,7 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step", "contacts")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step", "contacts", "solvers")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -94,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         # the paper's contact beside the barrier contact on a pile of the deck
         from . import contact_methods
         contact_methods.report(out, quick=args.quick)
+    if "solvers" in args.only:
+        # the scene's two contact solvers on the default scene (and the suit)
+        from . import contact_solvers
+        contact_solvers.report(out, quick=args.quick)
     rep.finish()
     return 0
 

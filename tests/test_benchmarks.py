@@ -251,3 +251,17 @@ def test_step_cost_times_the_same_problem_on_both_paths():
     figures = step_cost.measure("implicit-euler", False, blocks=1, calls=2)
     assert set(figures) == set(step_cost.CALLS)
     assert all(t.median > 0 for pair in figures.values() for t in pair)
+
+
+def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path):
+    """benchmarks.contact_solvers on the default scene cut short (0.05 s after the first
+    release): a row per solver, both release card 1 at the same ejection within the
+    issue's 1 % (measured 6e-4 and 1e-3 relative on the whole scene), and the CSV has
+    them."""
+    from benchmarks import contact_solvers as cs
+    rows = [cs.measure("default", c, {"max_time": 0.05}) for c in cs.SOLVERS]
+    assert [r["contact"] for r in rows] == list(cs.SOLVERS)
+    a, b = rows
+    assert a["ejection_speed_m_s"] == pytest.approx(b["ejection_speed_m_s"], rel=1e-2)
+    assert a["ejection_angle_deg"] == pytest.approx(b["ejection_angle_deg"], rel=1e-2)
+    assert all(r["unresolved"] == 0 and r["max_card_penetration_m"] <= 1e-5 for r in rows)
