@@ -234,14 +234,14 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
             normal, tangential = piece.forces(lam)
             for k in cards:
                 problems[k].extra = normal[k] + tangential[k]
-            return state.solution(x, normal, tangential, it, friction)
+            return state.solution(x, normal, tangential, it)
         if it == MAX_ITERATIONS:
             return None
         diagonal: list = []
         dlam = _newton_step(piece.mats, cards, lin, r, piece.soft, x, diagonal)
         if dlam is None:
             return None
-        state.take(piece, lam + dlam, friction)
+        state.take(piece, lam + dlam)
         rho = _stiffness(piece, diagonal[0] if diagonal else np.zeros(0), m, rho)
     return None
 
@@ -332,14 +332,15 @@ class _State:
         c = piece.contact
         return np.where(piece.tangential, self.lam_t[c], self.lam_n[c])
 
-    def take(self, piece: _Piece, lam: Array, friction: float) -> None:
+    def take(self, piece: _Piece, lam: Array) -> None:
         """Keep the piece's multipliers ``lam`` after a Newton step."""
         c = piece.contact
         t = piece.tangential
         self.lam_n[c[~t]] = lam[~t]
         self.lam_t[c[t]] = lam[t]
 
-    def solution(self, x, normal, tangential, iterations: int, friction: float) -> SemismoothSolution:
+    def solution(self, x, normal, tangential, iterations: int) -> SemismoothSolution:
+        """The converged solve, with the solution ``x`` and the forces on each card."""
         return SemismoothSolution(x, self.active.copy(), self.stick.copy(), self.slip.copy(),
                                   np.where(self.active, self.lam_n, 0.0),
                                   np.where(self.active & self.stick, self.lam_t, 0.0),
