@@ -111,8 +111,13 @@ class CardContacts:
 
     def join(self, other: CardContacts) -> CardContacts:
         """These contacts followed by ``other``."""
-        d, e = self.__dict__, other.__dict__
-        return CardContacts(*[np.concatenate([d[name], e[name]]) for name in _CONTACT_FIELDS])
+        return CardContacts.concat([self, other])
+
+    @staticmethod
+    def concat(parts: list[CardContacts]) -> CardContacts:
+        """The contacts of ``parts`` (at least one), one after the other, in one copy."""
+        return CardContacts(*[np.concatenate([p.__dict__[name] for p in parts])
+                              for name in _CONTACT_FIELDS])
 
     def involving(self, cards) -> NDArray[np.bool_]:
         """Contacts whose both cards are in ``cards``."""
@@ -398,14 +403,20 @@ def _crossing_numpy(p: Array, q: Array) -> bool:
     return bool(np.any((s < 0.0) & (t < 0.0)))
 
 
-def depth(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:
-    """Largest depth (m, >= 0) by which a node in contact lies inside the other card: its
-    exact distance to the other card's node chain against ``thickness``."""
-    worst = 0.0
+def depths(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> Array:
+    """The depth (m) by which each contact's node lies inside the other card (m,): its
+    exact distance to the other card's node chain against ``thickness`` (negative: clear
+    of it; 0 where a card has no positions)."""
+    out = np.zeros(len(contacts))
     for a, b in set(zip(contacts.a.tolist(), contacts.b.tolist())):
         if a not in positions or b not in positions:
             continue
-        nodes = contacts.node[(contacts.a == a) & (contacts.b == b)]
-        dist = closest_on_polyline(positions[a][nodes], positions[b])[0]
-        worst = max(worst, float(np.max(thickness - dist)))
-    return worst
+        m = np.flatnonzero((contacts.a == a) & (contacts.b == b))
+        out[m] = thickness - closest_on_polyline(positions[a][contacts.node[m]], positions[b])[0]
+    return out
+
+
+def depth(contacts: CardContacts, positions: dict[int, Array], thickness: float) -> float:
+    """Largest depth (m, >= 0) by which a node in contact lies inside the other card
+    (:func:`depths`)."""
+    return max(0.0, float(depths(contacts, positions, thickness).max(initial=0.0)))

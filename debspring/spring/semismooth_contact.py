@@ -17,13 +17,16 @@ second time within a step it stays active for the rest of it).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import coupling
 from ..contact_rows import _relative, make_rows
-from ..obstacles import closest_on_polyline
 from ..semismooth import semismooth_solve
-from .contact_solver import CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, _Passes, box_pairs
-from .deck import components, touching
+from .contact_solver import (CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, Watch, _Passes,
+                             box_pairs)
+from .deck import CardState, components, touching
+
+Array = NDArray[np.float64]
 
 #: Predicted gap (m) within which a node becomes a candidate contact of a step.
 CANDIDATE_GAP = 1e-4
@@ -33,7 +36,10 @@ class SemismoothContact(MassModificationContact):
     """Card-card contact by a semismooth Newton on its complementarity conditions;
     obstacles by mass modification (as :class:`MassModificationContact`)."""
 
-    def step(self, moving, dt, links, fixed, may_halve=True, watch=None, closing=None) -> StepOutcome:
+    def step(self, moving: list[CardState], dt: float, links: coupling.CardContacts,
+             fixed: dict[int, Array], may_halve: bool = True, watch: Watch | None = None,
+             closing: float | None = None) -> StepOutcome:
+        """One step of the moving cards (the arguments of :meth:`MassModificationContact.step`)."""
         return _SemismoothPasses(self, moving, dt, links, fixed, may_halve, watch, closing).solve()
 
 
@@ -69,7 +75,7 @@ class _SemismoothPasses(_Passes):
             new = coupling.detect(a, b, self.q0, pred, h, existing, -CANDIDATE_GAP)
             if len(new):
                 found[(a, b)] = new
-        return _concat([coupling.CardContacts.empty(), *found.values()])
+        return coupling.CardContacts.concat([coupling.CardContacts.empty(), *found.values()])
 
     def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
         own = super()._impact_links(dirty)
@@ -112,8 +118,8 @@ class _SemismoothPasses(_Passes):
             sub.force_n[:], sub.force_t[:] = sol.force_n, sol.force_t
             links.append(sub.take(sol.active))
             cands.append(sub.take(~sol.active))
-        self.links = _concat(links)
-        self.cands = _concat(cands)
+        self.links = coupling.CardContacts.concat(links)
+        self.cands = coupling.CardContacts.concat(cands)
 
     def _update_links(self, changed: set[int]) -> None:
         """The solve left every candidate consistent; a candidate that the rows' linear
@@ -123,11 +129,7 @@ class _SemismoothPasses(_Passes):
         if not len(self.cands):
             return
         q1 = {**self.fixed, **{k: s.state.positions for k, s in self.steps.items()}}
-        keep = np.ones(len(self.cands), bool)
-        for a, b in set(zip(self.cands.a.tolist(), self.cands.b.tolist())):
-            m = np.flatnonzero((self.cands.a == a) & (self.cands.b == b))
-            dist = closest_on_polyline(q1[a][self.cands.node[m]], q1[b])[0]
-            keep[m[self.s.h_c - dist > coupling.JOIN_DEPTH]] = False
+        keep = coupling.depths(self.cands, q1, self.s.h_c) <= coupling.JOIN_DEPTH
         if not keep.all():
             self.cands = self.cands.take(keep)
 
@@ -141,8 +143,3 @@ class _SemismoothPasses(_Passes):
         self.links = self.links.join(new)
 
 
-def _concat(parts: list[coupling.CardContacts]) -> coupling.CardContacts:
-    out = parts[0]
-    for p in parts[1:]:
-        out = out.join(p)
-    return out
