@@ -116,7 +116,13 @@ class CardContacts:
     @staticmethod
     def concat(parts: list[CardContacts]) -> CardContacts:
         """The contacts of ``parts`` (at least one), one after the other, in one copy."""
-        return CardContacts(*[np.concatenate([p.__dict__[name] for p in parts])
+        full = [p for p in parts if len(p)]
+        if len(full) <= 1:
+            # most joins of a step have one side empty (a card in the air has no
+            # contacts): a copy of that side costs a fifth of thirteen concatenations
+            d = (full or parts)[0].__dict__
+            return CardContacts(*[d[name].copy() for name in _CONTACT_FIELDS])
+        return CardContacts(*[np.concatenate([p.__dict__[name] for p in full])
                               for name in _CONTACT_FIELDS])
 
     def involving(self, cards) -> NDArray[np.bool_]:

@@ -307,3 +307,18 @@ def test_a_sub_step_closes_its_share_of_a_start_depth(closing):
     left = depth(links, {0: end.positions, 1: q[1]}, THICK)
     # nothing loads the rows, so their compliance leaves no depth of its own: 3e-19 m
     assert abs(left - (depth_0 - closed)) < 1e-12
+
+
+def test_joining_contacts_copies_them_whatever_side_is_empty(impact):
+    """concat keeps its parts' order and copies: a contact set joined with nothing (the
+    common case, taken by a shortcut) may be changed without changing the original."""
+    links = impact[4]
+    none = CardContacts.empty()
+    for joined in (links.join(none), none.join(links), CardContacts.concat([none, links, none])):
+        assert len(joined) == len(links)
+        assert np.array_equal(joined.node, links.node) and np.array_equal(joined.normal, links.normal)
+        joined.force_n[:] = 7.0
+        assert not np.any(links.force_n == 7.0)
+    both = links.join(links)
+    assert np.array_equal(both.node, np.concatenate([links.node, links.node]))
+    assert len(none.join(none)) == 0

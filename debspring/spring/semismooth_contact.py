@@ -94,9 +94,14 @@ class _SemismoothPasses(_Passes):
         return own.join(cands.take((approach * self.dt + gap < 0.0) & (gap > 0.0)))
 
     def _solve_components(self, problems: dict) -> None:
+        options = self.s.flying.integrator.newton_options
+        if not len(self.links) and not len(self.cands):
+            # cards in the air, each alone: nothing to split or join
+            for k in sorted(problems):
+                self._solve_alone(k, problems[k], options)
+            return
         everything = self.links.join(self.cands)
         n_links = len(self.links)
-        options = self.s.flying.integrator.newton_options
         links, cands = [self.links.take(~touching(self.links, problems))], \
             [self.cands.take(~touching(self.cands, problems))]
         pinned = np.array([key in self.pinned for key in _keys(everything)], bool) \
