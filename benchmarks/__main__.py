@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,step,contacts,solvers] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -23,7 +23,8 @@ if __name__ == "__main__":  # run as a program, not imported (by the tests)
 import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "step", "contacts", "solvers")
+SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "spread", "step", "contacts",
+            "solvers")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -58,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rep = report.Report(out, machine.describe(), quick=args.quick)
     rep.header()
+    failed = False      # a benchmark whose physics fails makes the run exit 1
     if "scaling" in args.only:
         from . import scaling
         nodes = (51, 201, 1001) if args.quick else scaling.NODE_COUNTS
@@ -86,6 +88,14 @@ def main(argv: list[str] | None = None) -> int:
         deck_cost.write(out, data)
         print("deck cost:", ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                                       for k, v in data["figures"].items()))
+    if "spread" in args.only:
+        # the deck and its neighbours (releases 1-2 ms apart), two at once: a chaotic
+        # run's wall time as a median and a spread (13 cards, three decks: --quick)
+        from . import deck_spread
+        data = deck_spread.run(13, deck_spread.INTERVALS[1:4]) if args.quick else deck_spread.run()
+        deck_spread.write(out, data)
+        print(deck_spread.table(data))
+        failed |= not data["summary"]["physics_ok"]
     if "step" in args.only:
         # one card's Newton iteration: the compiled step against the NumPy path
         from . import step_cost
@@ -99,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         from . import contact_solvers
         contact_solvers.report(out, quick=args.quick)
     rep.finish()
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

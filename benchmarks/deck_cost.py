@@ -76,15 +76,19 @@ class ClusterTimes:
 
 def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | None = None,
         window: tuple[float, float] = (0.0, 0.0), max_time: float | None = None,
-        contact: str | None = None) -> dict:
+        contact: str | None = None, release_interval: float | None = None) -> dict:
     """Run the default scene with ``n_cards`` cards; its per-step table and figures.
     ``snapshots``: a folder for the pickled machinery after each world step ending within
     ``window`` (s); ``max_time``: the scene's flight.max_time (s after the first release),
-    to stop early; ``contact``: the contact solver (model.contact; None: the scene's)."""
+    to stop early; ``contact``: the contact solver (model.contact; None: the scene's);
+    ``release_interval``: deck.release_interval, s (None: the scene's)."""
     from debspring import load_scene
     flight = {} if max_time is None else {"max_time": max_time}
     model = {} if contact is None else {"contact": contact}
-    scene = load_scene("default").replace(deck={"n_cards": n_cards}, flight=flight, model=model,
+    deck = {"n_cards": n_cards}
+    if release_interval is not None:
+        deck["release_interval"] = release_interval
+    scene = load_scene("default").replace(deck=deck, flight=flight, model=model,
                                           output={"render": False, "progress": False})
     rows: list[tuple[float, float, int, int, int]] = []
     spring = _Snapshots(scene, snapshots, window, progress=False, wall_limit=wall_limit)
@@ -104,7 +108,8 @@ def run(n_cards: int = 13, wall_limit: float | None = None, snapshots: Path | No
     fit = np.polyfit(table[:, 2], table[:, 1], 1) if len(table) > 2 else (np.nan, np.nan)
     s = res.summary()
     figures = {
-        "cards": n_cards, "contact": scene.model.contact, "status": res.status, "message": res.message, "wall_time_s": wall,
+        "cards": n_cards, "contact": scene.model.contact,
+        "release_interval_s": scene.deck.release_interval, "status": res.status, "message": res.message, "wall_time_s": wall,
         "simulated_s": float(res.times[-1] - res.times[0]), "world_steps": res.steps,
         "released": sum(c["release_time"] is not None for c in s["cards"]),
         "landed": sum(c["first_ground_time"] is not None for c in s["cards"]),

@@ -265,3 +265,46 @@ def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path)
     assert a["ejection_speed_m_s"] == pytest.approx(b["ejection_speed_m_s"], rel=1e-2)
     assert a["ejection_angle_deg"] == pytest.approx(b["ejection_angle_deg"], rel=1e-2)
     assert all(r["unresolved"] == 0 and r["max_card_penetration_m"] <= 1e-5 for r in rows)
+
+
+def test_deck_spread_runs_the_decks_it_names_and_flags_broken_physics(tmp_path):
+    """benchmarks.deck_spread on two 2-card decks, one a process: each deck's physics
+    figures are those of deck_cost.run on the same deck in this process (the spread runs
+    the decks it says, whatever the worker), a CSV row a deck; a deck whose figures break
+    the issue's physics is named with what it breaks."""
+    from benchmarks import deck_cost, deck_spread
+    data = deck_spread.run(2, (0.05, 0.06), workers=2)
+    assert [d["release_interval_s"] for d in data["decks"]] == [0.05, 0.06]
+    direct = deck_cost.run(2, release_interval=0.06)["figures"]
+    spread = data["decks"][1]
+    for key in ("world_steps", "simulated_s", "max_card_penetration_m", "energy_closure",
+                "min_dissipation_entry_J", "landed", "at_rest"):
+        assert spread[key] == direct[key], key
+    assert data["summary"]["physics_ok"] and data["summary"]["decks"] == 2
+    assert sum(spread["wall_by_kind_s"].values()) <= spread["wall_time_s"]
+    deck_spread.write(tmp_path, data)
+    rows = (tmp_path / "deck_spread.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1].endswith(",ok")
+    broken = dict(direct, max_card_penetration_m=2e-5, at_rest=1, min_dissipation_entry_J=-1e-9)
+    failures = deck_spread.physics_failures(broken)
+    assert len(failures) == 3 and any("penetration" in f for f in failures)
+
+
+def test_deck_spread_keeps_the_decks_that_ran_when_one_breaks(monkeypatch):
+    """A deck whose run raises is recorded with its error and fails the physics; the
+    decks that ran keep their figures and give the median."""
+    from benchmarks import deck_spread
+    real = deck_spread._one
+
+    def one(job):
+        if job[1] == 0.06:
+            raise RuntimeError("a step did not converge")
+        return real(job)
+
+    monkeypatch.setattr(deck_spread, "_one", one)
+    data = deck_spread.run(2, (0.05, 0.06), workers=1, progress=False)
+    ok, broken = data["decks"]
+    assert broken["physics_failures"] == ["error: RuntimeError: a step did not converge"]
+    assert ok["physics_failures"] == [] and not data["summary"]["physics_ok"]
+    assert data["summary"]["median_wall_s"] == ok["wall_time_s"]
+    assert "error" in deck_spread.table(data)
