@@ -163,7 +163,7 @@ def write(out: Path, data: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     s = data["summary"]
-    f, a = plt.subplots(figsize=(7, 4), dpi=110)
+    f, a = plt.subplots(figsize=(9, 4), dpi=110)
     x = np.arange(len(decks))
     bottom = np.zeros(len(decks))
     for kind in KINDS:
@@ -178,7 +178,7 @@ def write(out: Path, data: dict) -> None:
     a.set_xlabel("deck.release_interval")
     a.set_ylabel("wall time (s)")
     a.set_title(f"{s['cards']} cards, {s['contact']}: {s['decks']} decks, {s['at_once']} at once")
-    a.legend(fontsize=8)
+    a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     f.tight_layout()
     f.savefig(out / "deck_spread.png")
     plt.close(f)

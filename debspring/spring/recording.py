@@ -8,7 +8,7 @@ import numpy as np
 from .budget import Books
 from .deck import PHASE_NUMBER, REST, Deck
 from .results import PhaseOne, SpringResult
-from .world import World, boxes, gap, near
+from .world import World, boxes, gap
 
 
 class Recorder:
@@ -29,6 +29,8 @@ class Recorder:
         self.energy_t: list[float] = []
         self.energy: list[list[float]] = []
         self.next_frame = deck.time
+        # each card's positions (the array) when its gaps were last measured
+        self._measured: dict[int, np.ndarray] = {}
 
     def record(self, force: bool = False) -> None:
         """The step's energies and penetrations; a frame when one is due (or ``force``)."""
@@ -59,17 +61,23 @@ class Recorder:
         lo, hi = boxes([c.state.positions for c in cards])
         stats["pen_ground"] = max(stats["pen_ground"], floor - float(lo[:, 1].min()), 0.0)
         h = self.world.contact_thickness
+        # the gaps of two cards neither of which stepped since they were last measured are
+        # those measured (a cluster that lags the world, or a still card): the deepest
+        # stays the same, and a deck's release steps do not re-measure its pile ten times
+        measured = self.__dict__.get("_measured", {})      # old snapshots lack it
+        moved = {c.index for c in cards if measured.get(c.index) is not c.state.positions}
+        # a still card's gaps to other still cards do not change: moving cards only, each
+        # against every box near its own (near's test, all moving cards at once)
+        mine = np.array([c.index for c in cards if c.moving], np.int64)
+        meet = np.all((lo[None] <= hi[mine, None] + h) & (lo[mine, None] <= hi[None] + h), axis=2)
         worst = np.inf
-        for c in cards:
-            # a still card's gaps to other still cards do not change: moving cards only
-            if not c.moving:
-                continue
-            q = c.state.positions
-            for k in np.flatnonzero(near(lo, hi, q, h)).tolist():
-                if k != c.index:
-                    worst = min(worst, gap(q, cards[k].state.positions, h))
+        for i, k in zip(*np.nonzero(meet)):
+            c = int(mine[i])
+            if k != c and (c in moved or k in moved):
+                worst = min(worst, gap(cards[c].state.positions, cards[k].state.positions, h))
         if np.isfinite(worst):
             stats["pen_card"] = max(stats["pen_card"], -worst, 0.0)
+        self._measured = {c.index: c.state.positions for c in cards}
 
     def result(self, phase_one: PhaseOne, status: str, message: str, phase: str = "") -> SpringResult:
         """The run's :class:`SpringResult` as it stands."""
