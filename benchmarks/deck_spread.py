@@ -7,8 +7,8 @@ minute). One deck's wall time is then one sample, and two engines compared on on
 can rank either way. This benchmark runs ``deck.release_interval`` at several values
 around the default 0.05 s, each deck in its own process (``--workers`` at once, one a
 core), and reports the median with the spread, beside every deck's physics: all cards
-released, landed and at rest, no unresolved step, the penetrations, the energy closure
-and the smallest dissipation entry.
+released, landed and at rest, no step unresolved, or kept at the smallest step deep or
+making energy, the penetrations, the energy closure and the smallest dissipation entry.
 
 ``python -m benchmarks.deck_spread [--cards 52] [--intervals 0.048 0.049 0.05 0.051 0.052]
 [--workers 2] [--contact NAME] [--out DIR]`` writes ``deck_spread.csv`` (a row a deck),
@@ -69,8 +69,12 @@ def physics_failures(fig: dict) -> list[str]:
     for key in ("released", "landed", "at_rest"):
         if fig[key] != n:
             bad.append(f"{key} {fig[key]} of {n}")
-    if fig["unresolved_steps"]:
-        bad.append(f"{fig['unresolved_steps']} unresolved steps")
+    # the "unresolved or capped steps": also those kept at the smallest step
+    # although left too deep, or making energy (deep and forced)
+    for key, what in (("unresolved_steps", "unresolved"), ("deep_contact_steps", "deep"),
+                      ("forced_steps", "forced")):
+        if fig[key]:
+            bad.append(f"{fig[key]} {what} step{'s' if fig[key] > 1 else ''}")
     if fig["max_card_penetration_m"] > MAX_CARD_PENETRATION:
         bad.append(f"card penetration {fig['max_card_penetration_m']:.3g} m")
     if fig["max_ground_penetration_m"] > MAX_GROUND_PENETRATION:

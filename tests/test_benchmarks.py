@@ -285,9 +285,11 @@ def test_deck_spread_runs_the_decks_it_names_and_flags_broken_physics(tmp_path):
     deck_spread.write(tmp_path, data)
     rows = (tmp_path / "deck_spread.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[1].endswith(",ok")
-    broken = dict(direct, max_card_penetration_m=2e-5, at_rest=1, min_dissipation_entry_J=-1e-9)
+    broken = dict(direct, max_card_penetration_m=2e-5, at_rest=1, min_dissipation_entry_J=-1e-9,
+                  forced_steps=1)
     failures = deck_spread.physics_failures(broken)
-    assert len(failures) == 3 and any("penetration" in f for f in failures)
+    assert len(failures) == 4 and any("penetration" in f for f in failures)
+    assert "1 forced step" in failures
 
 
 def test_deck_spread_keeps_the_decks_that_ran_when_one_breaks(monkeypatch):
