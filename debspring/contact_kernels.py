@@ -110,6 +110,32 @@ def _closest_loop(points, chain, dist, point, segment, param):
         dist[m] = np.sqrt(best)
 
 
+def _gaps_loop(q, pair_a, pair_b, out):
+    # per pair (a, b): the smallest distance of a node of card a from b's polyline, with
+    # the arithmetic of _closest_loop, node by node (the same numbers as its dist's min)
+    for p in range(pair_a.shape[0]):
+        pts, chain = q[pair_a[p]], q[pair_b[p]]
+        smallest = np.inf
+        for m in range(pts.shape[0]):
+            px, py = pts[m, 0], pts[m, 1]
+            best = np.inf
+            for k in range(chain.shape[0] - 1):
+                ax, ay = chain[k, 0], chain[k, 1]
+                dx, dy = chain[k + 1, 0] - ax, chain[k + 1, 1] - ay
+                rx, ry = px - ax, py - ay
+                dd = dx * dx + dy * dy
+                t = (rx * dx + ry * dy) / (dd if dd > 0.0 else 1.0)
+                t = min(max(t, 0.0), 1.0)
+                ex, ey = rx - t * dx, ry - t * dy
+                d2 = ex * ex + ey * ey
+                if d2 < best:
+                    best = d2
+            d = np.sqrt(best)
+            if d < smallest:
+                smallest = d
+        out[p] = smallest
+
+
 def _crossing_loop(p, q):
     # the orientation tests of coupling.crossing, the same products segment pair by
     # segment pair, to the first proper crossing
@@ -133,6 +159,7 @@ if kernels.COMPILED:
     _candidates_loop = kernels.numba.njit(cache=True)(_candidates_loop)
     _deep_pairs_loop = kernels.numba.njit(cache=True)(_deep_pairs_loop)
     _crossing_loop = kernels.numba.njit(cache=True)(_crossing_loop)
+    _gaps_loop = kernels.numba.njit(cache=True)(_gaps_loop)
 
 
 def contact_candidates(pts1, q0a, chain1, chain0, thickness):
@@ -176,6 +203,20 @@ def closest_on_polyline(points, chain):
     _closest_loop(np.ascontiguousarray(points, dtype=float), np.ascontiguousarray(chain, dtype=float),
                   dist, point, segment, param)
     return dist, point, segment, param
+
+
+def smallest_gaps(q, pair_a, pair_b):
+    """The smallest distance (P,) in m of a node of card ``pair_a[p]`` from the polyline
+    of card ``pair_b[p]`` (indices into the stack ``q`` (C, N, 2) of positions, m): the
+    minimum of :func:`closest_on_polyline`'s distances, every pair in one call; None
+    where numba is absent (a call a pair cost ~16 us, mostly the call, where a deck's
+    records measure twenty pairs a step)."""
+    if not kernels.COMPILED:
+        return None
+    out = np.empty(len(pair_a))
+    _gaps_loop(np.ascontiguousarray(q, dtype=float), np.asarray(pair_a, np.int64),
+               np.asarray(pair_b, np.int64), out)
+    return out
 
 
 def crossing(p, q):

@@ -34,3 +34,22 @@ def test_the_deepest_penetration_is_that_of_every_pair_at_every_step():
     assert res.max_card_penetration > 0.0          # the cards do touch
     assert res.max_card_penetration == worst[0]
     assert lagging[0] > 0                          # and some steps had a cluster lagging
+
+
+def test_the_gaps_of_many_pairs_in_one_call_are_those_pair_by_pair():
+    """contact_kernels.smallest_gaps against the smallest of closest_on_polyline's
+    distances, pair by pair, to the bit: five random bent chains of 25 nodes, every
+    ordered pair."""
+    from debspring import contact_kernels, kernels
+    from debspring.obstacles import closest_on_polyline
+    if not kernels.COMPILED:
+        import pytest
+        pytest.skip("numba is absent: the records measure pair by pair")
+    rng = np.random.default_rng(3)
+    x = np.linspace(-0.045, 0.045, 25)
+    q = np.array([np.stack([x + rng.normal(0, 1e-3), 2e-3 * k + 1e-3 * np.sin(40 * x + k)
+                            + rng.normal(0, 2e-4, 25)], axis=1) for k in range(5)])
+    pairs = [(a, b) for a in range(5) for b in range(5) if a != b]
+    got = contact_kernels.smallest_gaps(q, [a for a, _ in pairs], [b for _, b in pairs])
+    want = [float(np.min(closest_on_polyline(q[a], q[b])[0])) for a, b in pairs]
+    assert got.tolist() == want

@@ -22,7 +22,7 @@ FLIGHT_DT = 1e-3  # s
 
 
 class _Card:
-    """The part of a CardState the scheduler reads: phase, clock, positions, speed."""
+    """The part of a CardState the scheduler reads: phase, clock, positions, box, speed."""
 
     def __init__(self, index: int, t: float, x: float, phase: str = FLIGHT) -> None:
         self.index, self.phase, self.awake = index, phase, False
@@ -38,6 +38,10 @@ class _Card:
 
     def top_speed(self) -> float:
         return 0.0
+
+    def box(self) -> np.ndarray:
+        q = self.state.positions
+        return np.stack([q.min(axis=0), q.max(axis=0)])
 
 
 class _Stepper:

@@ -19,6 +19,7 @@ pairs an integrator with the quadrature under which its books close:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 
 import numpy as np
 from numpy.typing import NDArray
@@ -227,5 +228,9 @@ class Books:
     @staticmethod
     def deck_totals(cards: list[CardState], columns) -> list[float]:
         """The deck's sum of each budget entry named in ``columns``, J."""
-        b = [c.summary.budget for c in cards]
-        return [sum(getattr(x, k) for x in b) for k in columns]
+        get = attrgetter(*columns)
+        rows = [get(c.summary.budget) for c in cards]      # a tuple a card (one a column)
+        if len(columns) == 1:
+            rows = [(r,) for r in rows]
+        # summed card by card in deck order, as getattr column by column did (the same bits)
+        return [sum(col) for col in zip(*rows)] if rows else [0] * len(columns)

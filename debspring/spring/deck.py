@@ -71,6 +71,17 @@ class CardState:
             self.__dict__["_top_speed"] = hit
         return hit[1]
 
+    def box(self) -> Array:
+        """The bounding box of the card's nodes, [[x_min, y_min], [x_max, y_max]] (2, 2), m
+        (kept with the positions it was found from: a still card's box is asked for at
+        every step, by the sleep rules, the clusters and the records)."""
+        q = self.state.positions
+        hit = self.__dict__.get("_box")
+        if hit is None or hit[0] is not q:
+            hit = (q, np.stack([q.min(axis=0), q.max(axis=0)]))
+            self.__dict__["_box"] = hit
+        return hit[1]
+
     def kinetic_energy(self) -> float:
         """1/2 sum m_i |v_i|^2, J."""
         v = self.state.velocities
@@ -119,6 +130,16 @@ class Deck:
         if j is None:
             return bool(np.any((a == i) | (b == i)))
         return bool(np.any(((a == i) & (b == j)) | ((a == j) & (b == i))))
+
+
+def card_boxes(cards: list[CardState]) -> tuple[Array, Array]:
+    """Lower and upper corners (C, 2) of the cards' bounding boxes, m: each card's own
+    (:meth:`CardState.box`), the same numbers as :func:`debspring.spring.world.boxes` of
+    their positions."""
+    if not cards:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    both = np.array([c.box() for c in cards])
+    return both[:, 0], both[:, 1]
 
 
 def touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import contact_kernels
 from .budget import Books
-from .deck import PHASE_NUMBER, REST, Deck
+from .deck import PHASE_NUMBER, REST, Deck, card_boxes
 from .results import PhaseOne, SpringResult
-from .world import World, boxes, gap
+from .world import World, gap
 
 
 class Recorder:
@@ -58,7 +59,7 @@ class Recorder:
         stats = self.deck.stats
         cards = self.deck.cards
         floor = self.world.scene.flight.ground_height + 0.5 * self.world.thickness
-        lo, hi = boxes([c.state.positions for c in cards])
+        lo, hi = card_boxes(cards)
         stats["pen_ground"] = max(stats["pen_ground"], floor - float(lo[:, 1].min()), 0.0)
         h = self.world.contact_thickness
         # the gaps of two cards neither of which stepped since they were last measured are
@@ -70,14 +71,28 @@ class Recorder:
         # against every box near its own (near's test, all moving cards at once)
         mine = np.array([c.index for c in cards if c.moving], np.int64)
         meet = np.all((lo[None] <= hi[mine, None] + h) & (lo[mine, None] <= hi[None] + h), axis=2)
-        worst = np.inf
-        for i, k in zip(*np.nonzero(meet)):
-            c = int(mine[i])
-            if k != c and (c in moved or k in moved):
-                worst = min(worst, gap(cards[c].state.positions, cards[k].state.positions, h))
+        pairs = [(int(mine[i]), int(k)) for i, k in zip(*np.nonzero(meet))
+                 if k != mine[i] and (mine[i] in moved or k in moved)]
+        worst = self._smallest_gap(pairs, h)
         if np.isfinite(worst):
             stats["pen_card"] = max(stats["pen_card"], -worst, 0.0)
         self._measured = {c.index: c.state.positions for c in cards}
+
+    def _smallest_gap(self, pairs: list[tuple[int, int]], h: float) -> float:
+        """The smallest gap (m, less the contact thickness ``h``) of a node of card a
+        from card b over ``pairs`` (a, b), :func:`debspring.spring.world.gap`'s numbers;
+        inf for none."""
+        if not pairs:
+            return np.inf
+        cards = self.deck.cards
+        used = sorted({k for pair in pairs for k in pair})
+        at = {k: i for i, k in enumerate(used)}
+        if len({cards[k].state.positions.shape for k in used}) == 1:
+            d = contact_kernels.smallest_gaps(np.array([cards[k].state.positions for k in used]),
+                                              [at[a] for a, _ in pairs], [at[b] for _, b in pairs])
+            if d is not None:
+                return min(float(x) - h for x in d.tolist())
+        return min(gap(cards[a].state.positions, cards[b].state.positions, h) for a, b in pairs)
 
     def result(self, phase_one: PhaseOne, status: str, message: str, phase: str = "") -> SpringResult:
         """The run's :class:`SpringResult` as it stands."""

@@ -16,10 +16,10 @@ import numpy as np
 
 from ..errors import ConvergenceError
 from ..system import State
-from .deck import HELD, RELEASE, CardState, Deck, groups
+from .deck import HELD, RELEASE, CardState, Deck, card_boxes, groups
 from .sleeping import Sleeping
 from .step import MAX_HALVINGS, ClusterStep
-from .world import World, boxes
+from .world import World
 
 
 def _reason(exc: ConvergenceError) -> str:
@@ -124,7 +124,7 @@ class Scheduler:
         pairs = list(zip(links.a.tolist(), links.b.tolist()))
         if len(moving) > 1:
             # every pair of boxes at once (boxes_meet's test, pair by pair in x-major order)
-            lo, hi = boxes([c.state.positions for c in moving])
+            lo, hi = card_boxes(moving)
             reach = np.array([2.0 * dt * c.top_speed() for c in moving])
             margin = (2.0 * self.world.contact_thickness + reach[:, None] + reach[None, :])[..., None]
             meet = np.all(lo[:, None] <= hi[None, :] + margin, axis=2) & \

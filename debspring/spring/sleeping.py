@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from .. import coupling
 from ..system import State
 from .budget import Books
-from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, touching
-from .world import World, boxes, boxes_meet, gap, near
+from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, card_boxes, touching
+from .world import World, boxes_meet, gap, near
 
 Array = NDArray[np.float64]
 
@@ -91,7 +91,7 @@ class Sleeping:
         asleep = [o for o in self.deck.cards if o.phase == REST]
         if not asleep:
             return {}
-        lo, hi = boxes([o.state.positions for o in asleep])
+        lo, hi = card_boxes(asleep)
         hit = np.zeros(len(asleep), bool)
         for c in moving:
             reach = self.world.contact_thickness + 2.0 * dt * c.top_speed()

@@ -30,9 +30,9 @@ from .. import coupling
 from ..errors import ConvergenceError
 from .budget import Books, Scheme
 from .contact_solver import ContactSolver, StepOutcome, box_pairs
-from .deck import CardState, Deck, touching
+from .deck import CardState, Deck, card_boxes, touching
 from .sleeping import Sleeping
-from .world import World, boxes, boxes_meet, near
+from .world import World, boxes_meet, near
 
 Array = NDArray[np.float64]
 
@@ -126,7 +126,7 @@ class ClusterStep:
         others = [o for o in self.deck.cards if o.moving and o.index not in members]
         if not others:
             return {}
-        lo, hi = boxes([o.state.positions for o in others])
+        lo, hi = card_boxes(others)
         speed = np.array([o.top_speed() for o in others])
         hit = np.zeros(len(others), bool)
         for k in members:
