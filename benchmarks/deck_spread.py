@@ -139,7 +139,9 @@ def run(n_cards: int = 52, intervals=INTERVALS, workers: int = 2,
         "cards": n_cards, "decks": len(decks), "at_once": max(1, min(workers, len(decks))),
         "contact": decks[0]["contact"] if decks else contact,
         "median_wall_s": stat(np.median), "min_wall_s": stat(np.min), "max_wall_s": stat(np.max),
-        "decks_within_target": int(np.sum(walls <= TARGET_S)), "target_s": TARGET_S,
+        # the target is the 52-card deck's
+        "decks_within_target": int(np.sum(walls <= TARGET_S)) if n_cards == 52 else None,
+        "target_s": TARGET_S if n_cards == 52 else None,
         "physics_ok": all(not d["physics_failures"] for d in decks),
     }
     return {"decks": decks, "summary": summary}
@@ -177,7 +179,8 @@ def write(out: Path, data: dict) -> None:
     rest = np.array([d["wall_time_s"] for d in decks]) - bottom
     a.bar(x, np.maximum(rest, 0.0), bottom=bottom, color="0.8", label="outside the cluster steps")
     a.axhline(s["median_wall_s"], color="k", lw=1, label=f"median {s['median_wall_s']:.0f} s")
-    a.axhline(s["target_s"], color="C3", ls="--", lw=1, label=f"target {s['target_s']:.0f} s")
+    if s["target_s"] is not None:
+        a.axhline(s["target_s"], color="C3", ls="--", lw=1, label=f"target {s['target_s']:.0f} s")
     a.set_xticks(x, [f"{1e3 * d['release_interval_s']:.0f} ms" for d in decks])
     a.set_xlabel("deck.release_interval")
     a.set_ylabel("wall time (s)")
@@ -198,9 +201,10 @@ def table(data: dict) -> str:
                      f"{k['pile']:7.1f} {k['release']:9.1f} {k['air']:6.1f} "
                      f"{d['max_card_penetration_m']:8.2e}  {'; '.join(d['physics_failures']) or 'ok'}")
     s = data["summary"]
+    within = "" if s["target_s"] is None else \
+        f"{s['decks_within_target']} of {s['decks']} decks within {s['target_s']:.0f} s; "
     lines.append(f"median {s['median_wall_s']:.1f} s (min {s['min_wall_s']:.1f}, max "
-                 f"{s['max_wall_s']:.1f}); {s['decks_within_target']} of {s['decks']} decks "
-                 f"within {s['target_s']:.0f} s; {s['at_once']} at once; physics "
+                 f"{s['max_wall_s']:.1f}); {within}{s['at_once']} at once; physics "
                  f"{'ok' if s['physics_ok'] else 'FAILED'}")
     return "\n".join(lines)
 

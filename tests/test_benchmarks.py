@@ -281,6 +281,7 @@ def test_deck_spread_runs_the_decks_it_names_and_flags_broken_physics(tmp_path):
                 "min_dissipation_entry_J", "landed", "at_rest"):
         assert spread[key] == direct[key], key
     assert data["summary"]["physics_ok"] and data["summary"]["decks"] == 2
+    assert data["summary"]["target_s"] is None      # the 120 s is the 52-card deck's
     assert sum(spread["wall_by_kind_s"].values()) <= spread["wall_time_s"]
     deck_spread.write(tmp_path, data)
     rows = (tmp_path / "deck_spread.csv").read_text().splitlines()
