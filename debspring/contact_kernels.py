@@ -111,29 +111,14 @@ def _closest_loop(points, chain, dist, point, segment, param):
 
 
 def _gaps_loop(q, pair_a, pair_b, out):
-    # per pair (a, b): the smallest distance of a node of card a from b's polyline, with
-    # the arithmetic of _closest_loop, node by node (the same numbers as its dist's min)
+    # per pair (a, b): the smallest distance of a node of card a from b's polyline, the
+    # minimum of _closest_loop's distances (its scratch arrays reused pair after pair)
+    n = q.shape[1]
+    dist, point = np.empty(n), np.empty((n, 2))
+    segment, param = np.empty(n, np.int64), np.empty(n)
     for p in range(pair_a.shape[0]):
-        pts, chain = q[pair_a[p]], q[pair_b[p]]
-        smallest = np.inf
-        for m in range(pts.shape[0]):
-            px, py = pts[m, 0], pts[m, 1]
-            best = np.inf
-            for k in range(chain.shape[0] - 1):
-                ax, ay = chain[k, 0], chain[k, 1]
-                dx, dy = chain[k + 1, 0] - ax, chain[k + 1, 1] - ay
-                rx, ry = px - ax, py - ay
-                dd = dx * dx + dy * dy
-                t = (rx * dx + ry * dy) / (dd if dd > 0.0 else 1.0)
-                t = min(max(t, 0.0), 1.0)
-                ex, ey = rx - t * dx, ry - t * dy
-                d2 = ex * ex + ey * ey
-                if d2 < best:
-                    best = d2
-            d = np.sqrt(best)
-            if d < smallest:
-                smallest = d
-        out[p] = smallest
+        _closest_loop(q[pair_a[p]], q[pair_b[p]], dist, point, segment, param)
+        out[p] = dist.min()
 
 
 def _crossing_loop(p, q):
