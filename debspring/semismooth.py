@@ -164,7 +164,7 @@ class _PieceRows(_CardRows):
 
     def __init__(self, p: StepProblem, card: tuple, at: NDArray[np.int64], friction_of: Array,
                  partner: NDArray[np.int64], before: _PieceRows | None = None) -> None:
-        own_full, where, A, D = card
+        _, where, A, D = card
         sel = where[at]
         self.own = own = np.flatnonzero(sel >= 0)
         self.block = slice(None) if len(own) == len(at) else np.ix_(own, own)

@@ -364,13 +364,8 @@ class _Passes:
         """Solve the cards of ``problems``: every set joined by contacts together (with the
         fixed cards they touch), lone cards alone, each from its warm start; raise
         ConvergenceError (the step is halved) when a solve fails."""
-        options = self.s.flying.integrator.newton_options
         links = self.links
-        for group in components(sorted(problems), links):
-            mask = touching(links, group) if len(links) else np.zeros(0, bool)
-            if len(group) == 1 and not mask.any():
-                self._solve_alone(group[0], problems[group[0]], options)
-                continue
+        for group, mask in self._joined_groups(problems, links):
             sub = links.take(mask)
             sol = coupling.joint_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
                                        compliance=CONTACT_COMPLIANCE,
@@ -380,6 +375,17 @@ class _Passes:
             coupling.store_forces(sub, self.s.mu, sol.force)
             links.force_n[mask] = sub.force_n
             links.force_t[mask] = sub.force_t
+
+    def _joined_groups(self, problems: dict, links: coupling.CardContacts):
+        """Solve each card of ``problems`` that no contact of ``links`` joins alone; yield
+        every other set of cards ``links`` join, with the mask of its contacts."""
+        options = self.s.flying.integrator.newton_options
+        for group in components(sorted(problems), links):
+            mask = touching(links, group) if len(links) else np.zeros(0, bool)
+            if len(group) == 1 and not mask.any():
+                self._solve_alone(group[0], problems[group[0]], options)
+                continue
+            yield group, mask
 
     def _take_joint(self, group: list[int], problems: dict, sol, what: str) -> None:
         """Keep the ``what`` ("joint", "semismooth") solve ``sol`` of the cards ``group``:

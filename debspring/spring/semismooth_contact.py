@@ -24,7 +24,7 @@ from ..contact_rows import _relative, make_rows
 from ..semismooth import semismooth_solve
 from .contact_solver import (CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, Watch, _Passes,
                              box_pairs)
-from .deck import CardState, components, touching
+from .deck import CardState, touching
 
 Array = NDArray[np.float64]
 
@@ -94,9 +94,9 @@ class _SemismoothPasses(_Passes):
         return own.join(cands.take((approach * self.dt + gap < 0.0) & (gap > 0.0)))
 
     def _solve_components(self, problems: dict) -> None:
-        options = self.s.flying.integrator.newton_options
         if not len(self.links) and not len(self.cands):
             # cards in the air, each alone: nothing to split or join
+            options = self.s.flying.integrator.newton_options
             for k in sorted(problems):
                 self._solve_alone(k, problems[k], options)
             return
@@ -106,11 +106,7 @@ class _SemismoothPasses(_Passes):
             [self.cands.take(~touching(self.cands, problems))]
         pinned = np.array([key in self.pinned for key in _keys(everything)], bool) \
             if self.pinned else None
-        for group in components(sorted(problems), everything):
-            mask = touching(everything, group) if len(everything) else np.zeros(0, bool)
-            if len(group) == 1 and not mask.any():
-                self._solve_alone(group[0], problems[group[0]], options)
-                continue
+        for group, mask in self._joined_groups(problems, everything):
             sub = everything.take(mask)
             active = np.flatnonzero(mask) < n_links
             sol = semismooth_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
