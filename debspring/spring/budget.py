@@ -155,7 +155,7 @@ class Books:
     def _contacts(budget: Budget, trial: Trial, reaction: Array, dt: float, v: Array,
                   work) -> None:
         """The obstacles' normal and friction work, and the hand's through its rows."""
-        normal, friction, held = trial.obstacle_work or Books.obstacle_work(trial, reaction, dt, v)
+        normal, friction, held, _ = trial.obstacle_work or Books.obstacle_work(trial, reaction, dt, v)
         budget.contact -= normal
         budget.friction -= friction
         for f in trial.friction_force.values():
@@ -167,14 +167,15 @@ class Books:
 
     @staticmethod
     def obstacle_work(trial: Trial, reaction: Array, dt: float, v: Array
-                      ) -> tuple[float, float, NDArray[np.bool_]]:
+                      ) -> tuple[float, float, NDArray[np.bool_], Array]:
         """The work (J) of the obstacles' normal reactions and of their exact (stick/slip)
-        friction on a card over a step, at the scheme's velocities ``v`` (N, 2), m/s, and
-        the nodes (N,) that some obstacle holds. The obstacles stand still: their normal
+        friction on a card over a step, at the scheme's velocities ``v`` (N, 2), m/s, the
+        nodes (N,) that some obstacle holds and the normal reactions' work on each (N,), J. The obstacles stand still: their normal
         reactions only take energy, but for what pushing a node out of a penetration
         gives back (measured below 2e-6 J a step on the default scene)."""
         parts = trial.contacts.split_reaction(reaction)
         held = np.zeros(len(v), bool)
+        node_normal = np.zeros(len(v))
         normal = friction = 0.0
         for key, st in trial.contacts.states.items():
             act = st.active
@@ -183,9 +184,28 @@ class Books:
             held |= act
             n = st.normal
             rn, rt = parts[key]
-            normal += dt * float(np.sum(rn[act] * np.einsum("na,na->n", n, v)[act]))
+            power = rn * np.einsum("na,na->n", n, v)
+            normal += dt * float(np.sum(power[act]))
+            node_normal[act] += dt * power[act]
             friction += dt * float(np.sum(rt[act] * np.einsum("na,na->n", tangent_of(n), v)[act]))
-        return normal, friction, held
+        return normal, friction, held, node_normal
+
+    @staticmethod
+    def obstacle_gain(trial: Trial, v0: Array, dt: float, masses: Array) -> float:
+        """The energy (J) the obstacles give a card over a step, node by node: the work of
+        their normal reactions (``trial.obstacle_work``) plus the kinetic energy change of
+        the plastic reset of the node's start velocity ``v0`` (N, 2), m/s, by
+        ``trial.impulse`` (:func:`debspring.contact.impact_reset`), the positive parts
+        summed. The reset and the reaction are one impulse of a plastic contact (Moreau
+        1988), and the leave rule judges them together: a node the reset slowed more than
+        the step slows it is pulled by the reaction to close its gap, and gets back part
+        of what the reset took; a reset that speeds a node up to close its gap gives."""
+        gain = trial.obstacle_work[3]
+        if trial.impulse.any():
+            v_reset = v0 + trial.impulse * (dt / masses[:, None])
+            gain = gain + 0.5 * masses * (np.einsum("na,na->n", v_reset, v_reset)
+                                          - np.einsum("na,na->n", v0, v0))
+        return float(np.maximum(gain, 0.0).sum())
 
     @staticmethod
     def contact_work(moving: list[CardState], trials: dict[int, Trial],

@@ -12,7 +12,8 @@ It is then accepted, or halved (a ConvergenceError the scheduler catches) where
 * an implicit Euler step creates energy through the curvature of the elastic energy along
   it (a card turned far in one step: IE_ENERGY_SLACK);
 * card-card contacts do net work on the cards (CONTACT_ENERGY_SLACK), or the obstacles'
-  normal reactions do work on a card (OBSTACLE_ENERGY_SLACK);
+  normal impulses (the start reset and the reaction) give a card energy
+  (OBSTACLE_ENERGY_SLACK);
 * a card-card contact ends deeper than CONTACT_TOLERANCE (or, where it started deeper,
   deeper than at its start: halving does not change a depth that other rows squeeze in).
 
@@ -49,11 +50,14 @@ IE_ENERGY_SLACK = 1e-5
 #: impacts and friction only take energy, and what the gap-closing rows put back is of
 #: order 1e-9 J.
 CONTACT_ENERGY_SLACK = 1e-6
-#: Work (J) the obstacles' normal reactions may do on a card in a step before it is
-#: halved: they stand still, and pushing nodes out of a penetration gives back below
-#: 2e-6 J (the default scene). A node that joined the floor, left and joined again within
-#: one step stays held even where it is pulled (the rules' way to end the passes); on a
-#: card landing flat at 3 m/s the floor so gave it 3e-3 J in one step.
+#: Energy (J) the obstacles may give a card in a step before it is halved, node by node
+#: (Books.obstacle_gain: the normal reactions' work and the plastic reset of the start
+#: velocity, one contact impulse): they stand still, and pushing nodes out of a
+#: penetration gives back below 2e-6 J (the default scene). A node that joined the floor,
+#: left and joined again within one step stays held even where it is pulled (the rules'
+#: way to end the passes); on a card landing flat at 3 m/s the floor so gave it 3e-3 J in
+#: one step. Without the reset, a node the reset slowed and the reaction then pulled
+#: seemed to gain what the reset had taken, at every step size (a forced step of the deck).
 OBSTACLE_ENERGY_SLACK = 1e-5
 
 
@@ -184,7 +188,7 @@ class ClusterStep:
             tr = out.trials[c.index]
             _, _, v = tr.scheme.point(c.state, tr.state, tr.v_start)
             tr.obstacle_work = self.books.obstacle_work(tr, tr.reaction, dt, v)
-            given = tr.obstacle_work[0]
+            given = self.books.obstacle_gain(tr, c.state.velocities, dt, self.world.beam.masses)
             if given > OBSTACLE_ENERGY_SLACK:
                 if not last:
                     raise ConvergenceError(f"the obstacles give a card {given:.3g} J in a step",
