@@ -32,7 +32,8 @@ opposite, so the joint step conserves linear momentum.
 
 The rows and the forces of the multipliers are in :mod:`debspring.contact_rows`, the
 joint Newton solve of the cards they couple in :mod:`debspring.joint_solve`, the plastic
-impact of the contacts at a step's start in :mod:`debspring.card_impact`.
+impact of the contacts at a step's start in :mod:`debspring.card_impact`, the leave and
+stick/slip rules after a solve in :mod:`debspring.card_rules`.
 """
 
 from __future__ import annotations
@@ -43,12 +44,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import contact_kernels
-from .contact import CONE_TOLERANCE, tangent_of
 # the rows and the joint solve, where the callers of this module have always found them
 from .contact_rows import (COMPLIANCE, Rows, _difference, _relative, _row_matrix,  # noqa: F401
                            card_forces, make_rows, store_forces)
 from .joint_solve import MAX_ITERATIONS, JointSolution, joint_solve  # noqa: F401
 from .card_impact import plastic_reset  # noqa: F401
+# the card-card rules, where the callers of this module have always found them
+from .card_rules import apply_rules, relative_velocity, switch_friction  # noqa: F401
 from .obstacles import closest_on_polyline
 
 Array = NDArray[np.float64]
@@ -326,58 +328,6 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     return CardContacts(a * ones, idx[hit], b * ones, j[hit], t[hit], normal[hit], side[hit],
                         np.ones(m, bool), np.ones(m), np.zeros(m), np.zeros(m),
                         np.ones(m, bool), np.zeros(m, np.int64))
-
-
-def apply_rules(contacts: CardContacts, friction: float, rel_slip: Array,
-                let_go: set | None = None) -> tuple[CardContacts, NDArray[np.bool_]]:
-    """The active-set rules after a solve: contacts whose normal force turned tensile leave
-    (unless they joined in this step), sticks that need more than mu lambda_n slip, slips
-    whose friction would drive the slip stick (at most two switches a step). ``rel_slip`` (m,) is the
-    relative tangential velocity tau . (v_a - v_b) of each contact over the step, m/s.
-    Returns the new contacts and which of the given ones changed (left or switched)."""
-    # a contact that joined in this step and is pulled leaves once (its card was stopped
-    # short of the other by its own neighbours); joined again, it stays for the step, so
-    # the passes end. ``let_go`` keeps (a, node, b) of those that left over the step.
-    tensile = contacts.force_n < 0.0
-    leave = tensile & ~contacts.fresh
-    if let_go is not None and np.any(contacts.fresh & tensile):
-        keys = list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
-        once = np.array([f and t and key not in let_go
-                         for f, t, key in zip(contacts.fresh.tolist(), tensile.tolist(), keys)], bool)
-        let_go.update(key for key, o in zip(keys, once.tolist()) if o)
-        leave |= once
-    changed = leave | switch_friction(contacts, friction, rel_slip, ~leave)
-    return contacts.take(~leave), changed
-
-
-def switch_friction(contacts: CardContacts, friction: float, rel_slip: Array,
-                    may: NDArray[np.bool_] | None = None) -> NDArray[np.bool_]:
-    """Coulomb's rules on the ``contacts`` (where ``may``), in place: sticks that need more
-    than mu lambda_n slip, slips whose friction would drive the slip (relative tangential
-    velocity ``rel_slip`` (m,), m/s) stick, at most two switches a contact a step.
-    Returns which switched."""
-    if friction <= 0.0 or not len(contacts):
-        return np.zeros(len(contacts), bool)
-    may = (contacts.switches < 2) if may is None else may & (contacts.switches < 2)
-    limit = friction * np.maximum(contacts.force_n, 0.0) * (1.0 + CONE_TOLERANCE)
-    to_slip = contacts.stick & (np.abs(contacts.force_t) > limit) & may
-    contacts.slip[to_slip] = np.sign(contacts.force_t[to_slip])
-    to_stick = ~contacts.stick & (contacts.slip * rel_slip > 0.0) & may
-    contacts.stick[to_slip] = False
-    contacts.stick[to_stick] = True
-    contacts.switches[to_slip | to_stick] += 1
-    return to_slip | to_stick
-
-
-def relative_velocity(contacts: CardContacts, velocities: dict[int, Array]) -> tuple[Array, Array]:
-    """Relative normal and tangential velocity n . (v_a - v_b), tau . (v_a - v_b) of each
-    contact (m,), m/s, for a per-node velocity field of every card."""
-    m = len(contacts)
-    if not m:
-        return np.zeros(0), np.zeros(0)
-    n = contacts.normal
-    dv = _difference(contacts, np.arange(m), velocities)
-    return np.einsum("ra,ra->r", n, dv), np.einsum("ra,ra->r", tangent_of(n), dv)
 
 
 def crossing(p: Array, q: Array) -> bool:
