@@ -311,3 +311,37 @@ def test_deck_spread_keeps_the_decks_that_ran_when_one_breaks(monkeypatch):
     assert ok["physics_failures"] == [] and not data["summary"]["physics_ok"]
     assert data["summary"]["median_wall_s"] == ok["wall_time_s"]
     assert "error" in deck_spread.table(data)
+
+
+def test_awake_split_parts_a_rigid_motion_and_a_vibration():
+    """The rigid part of a card's kinetic energy is all of it for a rigid motion (a
+    translation and a spin about the centre of mass) and none of it for a mode shape
+    with no momentum and no angular momentum (closed forms)."""
+    from benchmarks.awake_split import classify, kinetic_split
+    n = 25
+    x = np.linspace(0.0, 0.0889, n)
+    q = np.c_[x, np.zeros(n)]
+    masses = np.full(n, 7.5e-5)
+    masses[[0, -1]] *= 0.5
+    center = masses @ q / masses.sum()
+    omega, vc = 30.0, np.array([0.2, -0.1])
+    r = q - center
+    v = vc + omega * np.c_[-r[:, 1], r[:, 0]]
+    total, rigid, vib = kinetic_split(masses, q, v)
+    inertia = float(masses @ (r * r).sum(axis=1))
+    expected = 0.5 * masses.sum() * float(vc @ vc) + 0.5 * inertia * omega**2
+    assert total == pytest.approx(expected, rel=1e-12)
+    assert rigid == pytest.approx(total, rel=1e-12)
+    assert abs(vib) < 1e-12 * total
+    # a symmetric bending shape (even about the middle) minus its mean: no momentum, no spin
+    shape = np.cos(2.0 * np.pi * (x - center[0]) / 0.0889)
+    shape -= (masses @ shape) / masses.sum()
+    v = np.c_[np.zeros(n), 0.01 * shape]
+    total, rigid, vib = kinetic_split(masses, q, v)
+    assert rigid < 1e-12 * total
+    assert vib == pytest.approx(total, rel=1e-12)
+    threshold = 0.5 * masses.sum() * 5e-3**2
+    assert vib == pytest.approx(0.5 * 0.5 * masses.sum() * 0.01**2, rel=0.05)   # mean cos^2 1/2
+    assert classify(rigid, vib, threshold) == "vibration only"     # 4.5e-8 J against 2.25e-8 J
+    assert classify(rigid, 0.5 * threshold, threshold) == "quiet"
+    assert classify(2 * threshold, 0.0, threshold) == "rigid motion"
