@@ -259,7 +259,7 @@ class Report:
 
     # ------------------------------------------------------------ item 5
     def scenes(self, rows) -> None:
-        from .scenes import DEFAULT_SCENE_TARGET
+        from .scenes import TARGETS
         self.say()
         self.say("[5] Scenes: wall time with rendering off")
         for r in rows:
@@ -267,10 +267,15 @@ class Report:
                 self.say(f"  {r.name:20s} {r.note}")
                 continue
             line = f"  {r.name:20s} {fmt_time(r.wall.median):>9s} (median of {r.wall.repeats})"
-            if r.n_cards == 4:
-                ok = "PASS" if r.wall.median < DEFAULT_SCENE_TARGET else "FAIL"
-                line += f"  target < {DEFAULT_SCENE_TARGET:g} s: {ok}"
-                self.verdicts.append(f"item 5 default scene: {fmt_time(r.wall.median)} {ok}")
+            verdicts = []
+            for target, issue, inclusive in TARGETS.get(r.n_cards, ()):
+                met = r.wall.median <= target if inclusive else r.wall.median < target
+                verdicts.append(f"{issue} {'<=' if inclusive else '<'} {target:g} s: "
+                                f"{'PASS' if met else 'FAIL'}")
+            if verdicts:
+                line += "  target " + ", ".join(verdicts)
+                self.verdicts.append(f"item 5 {r.name}: {r.wall.median:.1f} s "
+                                     + ", ".join(verdicts))
             self.say(line + (f"  {r.note}" if r.note else ""))
         self._csv("scenes.csv", ["scene", "n_cards", "wall_s", "repeats", "note"],
                   [[r.name, r.n_cards, "" if r.wall is None else r.wall.median,

@@ -345,3 +345,19 @@ def test_awake_split_parts_a_rigid_motion_and_a_vibration():
     assert classify(rigid, vib, threshold) == "vibration only"     # 4.5e-8 J against 2.25e-8 J
     assert classify(rigid, 0.5 * threshold, threshold) == "quiet"
     assert classify(2 * threshold, 0.0, threshold) == "rigid motion"
+
+
+def test_scene_rows_are_judged_against_every_issue_that_set_a_target(tmp_path):
+    """The default scene is judged against issue 6's 10 s and issue 13's 3 s, the deck
+    against issue 13's 120 s: a scene between them passes one and fails the other."""
+    from benchmarks.report import Report
+    from benchmarks.scenes import SceneRow
+    from benchmarks.timing import Timing
+    rep = Report(tmp_path, {}, quick=True)
+    rep.scenes([SceneRow("default (4 cards)", 4, Timing.of([6.5])),
+                SceneRow("fast default", 4, Timing.of([3.0])),
+                SceneRow("deck (52 cards)", 52, Timing.of([120.5]))])
+    assert rep.verdicts == [
+        "item 5 default (4 cards): 6.5 s issue 6 < 10 s: PASS, issue 13 <= 3 s: FAIL",
+        "item 5 fast default: 3.0 s issue 6 < 10 s: PASS, issue 13 <= 3 s: PASS",
+        "item 5 deck (52 cards): 120.5 s issue 13 <= 120 s: FAIL"]
