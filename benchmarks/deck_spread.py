@@ -31,10 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.scenes import DECK_TARGET
+
 #: deck.release_interval values (s) of the spread: the default deck and four neighbours.
 INTERVALS = (0.048, 0.049, 0.050, 0.051, 0.052)
 #: The issue's target for the 52-card deck's wall time (s).
-TARGET_S = 120.0
+TARGET_S = DECK_TARGET
 #: What each deck must show (issue 13): m, m, and the closure's share of the hand's work.
 MAX_CARD_PENETRATION = 1e-5
 MAX_GROUND_PENETRATION = 1e-6

@@ -24,11 +24,12 @@ from .timing import Timing
 
 #: Target for the default scene, s (issue 6).
 DEFAULT_SCENE_TARGET = 10.0
+#: Target for the 52-card deck, s (issue 13; its spread: benchmarks.deck_spread).
+DECK_TARGET = 120.0
 #: Every target a scene's wall time has been given, by its number of cards: (s, the issue
-#: that set it, whether the wall may equal it). Issue 13 asked the default scene for 3 s
-#: and the 52-card deck for 120 s (one deck: its spread is benchmarks.deck_spread).
+#: that set it, whether the wall may equal it). Issue 13 asked the default scene for 3 s.
 TARGETS = {4: ((DEFAULT_SCENE_TARGET, "issue 6", False), (3.0, "issue 13", True)),
-           52: ((120.0, "issue 13", True),)}
+           52: ((DECK_TARGET, "issue 13", True),)}
 #: Wall-clock caps of one run, s: a scene still being written may run on or hang.
 TIMEOUT_DEFAULT = 300.0
 TIMEOUT_DECK = 1200.0

@@ -170,9 +170,10 @@ class Books:
                       ) -> tuple[float, float, NDArray[np.bool_], Array]:
         """The work (J) of the obstacles' normal reactions and of their exact (stick/slip)
         friction on a card over a step, at the scheme's velocities ``v`` (N, 2), m/s, the
-        nodes (N,) that some obstacle holds and the normal reactions' work on each (N,), J. The obstacles stand still: their normal
-        reactions only take energy, but for what pushing a node out of a penetration
-        gives back (measured below 2e-6 J a step on the default scene)."""
+        nodes (N,) that some obstacle holds and the normal reactions' work on each (N,), J.
+        The obstacles stand still: their normal reactions only take energy, but for what
+        pushing a node out of a penetration gives back (measured below 2e-6 J a step on the
+        default scene)."""
         parts = trial.contacts.split_reaction(reaction)
         held = np.zeros(len(v), bool)
         node_normal = np.zeros(len(v))
