@@ -263,25 +263,19 @@ class CardForces:
         ``problem`` (a :class:`~debspring.step_problem.StepProblem` of this beam) at
         x = v1.ravel(), m/s, with the Jacobian when asked; f is the net force
         F_ext + F_extra - grad U - grad D before the mass modification. What stays fixed
-        over the step is gathered here once, not at every Newton iteration."""
-        st, dt = problem.stencil, problem.dt
-        beta_h, beta_end_h, theta = st.beta * dt, st.beta_end * dt, st.theta
-        external, t_eval, gh = problem.system.external, st.t_eval, problem.gh
-        c, scale = gh * st.beta * dt, st.theta / beta_h
-        mode, q0, ub0 = self.mode, self.q0, self.ub0
-        rest, lv, EA, EI, natural, measure = self.constants
-        bea, bei = float(self.beta_axial * EA), float(self.beta_bend * EI)
-        masses, v_hat, v_pred = (_writable(problem.system.masses), _writable(problem.v_hat),
-                                 _writable(st.v_pred))
-        held, coulomb = problem.held, problem.coulomb
-        s_held, c_blocks = _writable(problem.s_held), _writable(problem.c_blocks)
+        over the step is gathered here once (:meth:`arguments`), not at every Newton
+        iteration."""
+        (mode, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural, measure, ub0, bea, bei,
+         scale, c, beta_h, theta, masses, v_hat, gh, held, s_held, coulomb, c_blocks, v_pred,
+         q_base, v_base) = self.arguments(problem)
+        st = problem.stencil
+        external, t_eval = problem.system.external, st.t_eval
         n_dofs, n = st.v_pred.size, len(st.v_pred)
-        q_end_base = _writable(st.q_end_base)
 
         def evaluate(x: Array, jacobian: bool) -> tuple[Array, Array, Array | None]:
             v1 = x.reshape(-1, 2)
-            q = st.q_base + beta_h * v1
-            v = st.v_base + theta * v1
+            q = q_base + beta_h * v1
+            v = v_base + theta * v1
             ext = external(t_eval, q, v)
             dq = dv = _EMPTY_BLOCKS
             ab = _EMPTY_AB
@@ -298,6 +292,27 @@ class CardForces:
             return r, f, (ab if jacobian else None)
 
         return evaluate
+
+    def arguments(self, problem) -> tuple:
+        """The arguments of the compiled step that stay fixed over the step of ``problem``:
+        (mode, q0, q_end_base, beta_end h, rest lengths, Voronoi lengths, EA, EI, natural
+        curvatures, curvature measure, ub0, dashpots beta EA and beta EI, their scale
+        theta / (beta h), c = gh beta h, beta h, theta, masses, v_hat, gh, held nodes,
+        their projectors, Coulomb nodes, their blocks, v_pred, q_base, v_base), SI units;
+        :mod:`debspring.newton_kernel` runs a whole Newton solve on them."""
+        st, dt = problem.stencil, problem.dt
+        beta_h, beta_end_h, theta = st.beta * dt, st.beta_end * dt, st.theta
+        gh = problem.gh
+        c, scale = gh * st.beta * dt, st.theta / beta_h
+        rest, lv, EA, EI, natural, measure = self.constants
+        bea, bei = float(self.beta_axial * EA), float(self.beta_bend * EI)
+        masses, v_hat, v_pred = (_writable(problem.system.masses), _writable(problem.v_hat),
+                                 _writable(st.v_pred))
+        s_held, c_blocks = _writable(problem.s_held), _writable(problem.c_blocks)
+        return (self.mode, self.q0, _writable(st.q_end_base), beta_end_h, rest, lv, EA, EI,
+                natural, measure, self.ub0, bea, bei, scale, c, beta_h, theta, masses, v_hat,
+                gh, problem.held, s_held, problem.coulomb, c_blocks, v_pred,
+                st.q_base, st.v_base)
 
 
 _EMPTY_AB = np.zeros((STORAGE_ROWS, 0))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import newton
+from . import newton, newton_kernel
 from .constraints import Constraints
 from .newton import NewtonOptions
 from .step_kernel import CardForces
@@ -102,12 +102,13 @@ class StepProblem:
         v_scale = float(np.abs(v_hat).max())
         floor = round_off_floor(system, self.gh)
         self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
+        self.tolerance_terms = (float(rtol), v_scale, float(floor))
         self.step_tol = 1e3 * EPS * (v_scale + floor)
         self.extra: Array | None = None
         self._last: dict = {}
         #: (x, jacobian) -> (r, f, J or None) in one compiled call (:mod:`debspring.step_kernel`),
         #: the same numbers as :meth:`forces` and the NumPy :meth:`linearise`; or None
-        self.compiled = None if compiled is None else compiled.bind(self)
+        self.compiled = None if compiled is None else newton_kernel.bind(compiled, self)
 
     def project(self, f: Array) -> Array:
         """S f: a force (N, d) with its constrained components removed (with (S - C) f on
@@ -174,6 +175,11 @@ class StepProblem:
         """Newton on this problem alone: (the step, residual), or (None, residual) when it
         does not converge. ``start`` is a first guess other than x0 (a warm start from a
         nearby solution); the tolerance stays the cold solve's (:meth:`cold_tolerance`)."""
+        whole = newton_kernel.solve(self, options, start)
+        if whole is not None:   # the same iterations in one compiled call
+            x, iterations, residual, converged, self._last["f"] = whole
+            self._last["x"] = x
+            return (self.finish(x, iterations) if converged else None), residual
         tol, x = self.tolerance, self.x0
         if start is not None:
             tol, x = self.cold_tolerance(), start

@@ -1,0 +1,301 @@
+"""A card's whole Newton solve in one compiled call.
+
+:func:`debspring.newton.solve` on a :class:`~debspring.step_problem.StepProblem` costs
+about 0.5 ms for a card in the air, most of it Python between the compiled residuals of
+:mod:`debspring.step_kernel`: the external forces' objects, the band solve's wrapper, the
+watchdog's bookkeeping, a few microseconds each, at every one of some five iterations.
+Here the same iterations run in one compiled function: the residual and band Jacobian of
+:func:`debspring.step_kernel._card_step`, the external forces of a card in the air
+(gravity, quadratic drag, mass-proportional damping: the node-local forces of
+:mod:`debspring.forces` and :class:`debspring.spring.QuadraticDrag`, summed in the order
+:meth:`debspring.system.System.external` sums them), LAPACK's gbsv (the routine
+:func:`debspring.banded.solve` calls, through SciPy's Cython LAPACK), and the watchdog
+and Armijo backtracking of :func:`debspring.newton.solve` (Chamberlain et al. 1982;
+Nocedal & Wright 2006, sec. 3.1 and 15.6), step for step. It gives the same iterates to
+the last bit; ``tests/test_newton_kernel.py`` checks that on flying, held and damped cards.
+
+:func:`solve` returns None where it does not apply (numba absent, a force it does not
+know, such as the hand or a friction force, a contact force in ``extra``, the dense
+solver), and the caller runs :func:`debspring.newton.solve`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import kernels, step_kernel
+from .banded import HALF_BANDWIDTH, STORAGE_ROWS
+from .forces import Gravity, ViscousDamping
+from .newton import STAGNATION, WATCHDOG, NewtonOptions
+
+Array = NDArray[np.float64]
+
+#: The external forces the compiled solve evaluates itself, by code.
+GRAVITY, DRAG, DAMPING = 0, 1, 2
+_NO_EXTRA = np.zeros((0, 2))
+
+
+def _external(codes, g, drag, rates, masses, v, force, dv):
+    """Sum the external forces ``codes`` at velocities v (N, 2), m/s, into ``force``
+    (N, 2), N, and their velocity Jacobians into ``dv`` (N, 2, 2), N s/m (left empty
+    where none has one); returns whether any had one. Gravity m_i g, drag -c_i |v_i| v_i
+    (the loop of :func:`debspring.kernels.quadratic_drag`), damping -gamma m_i v_i, in
+    the order of ``codes`` as System.external adds them."""
+    n = v.shape[0]
+    term = np.empty((n, 2))
+    blocks = np.empty((n, 2, 2))
+    has_dv = False
+    for k in range(codes.shape[0]):
+        code = codes[k]
+        if code == GRAVITY:
+            for i in range(n):
+                for a in range(2):
+                    term[i, a] = masses[i] * g[a]
+        elif code == DRAG:
+            kernels._drag_loop(v, drag, term, blocks)
+        else:
+            for i in range(n):
+                minus_c = -(rates[k] * masses[i])
+                for a in range(2):
+                    term[i, a] = minus_c * v[i, a]
+                    for b in range(2):
+                        blocks[i, a, b] = minus_c * (1.0 if a == b else 0.0)
+        for i in range(n):
+            for a in range(2):
+                force[i, a] = term[i, a] if k == 0 else force[i, a] + term[i, a]
+        if code != GRAVITY:
+            for i in range(n):
+                for a in range(2):
+                    for b in range(2):
+                        dv[i, a, b] = blocks[i, a, b] if not has_dv else dv[i, a, b] + blocks[i, a, b]
+            has_dv = True
+    return has_dv
+
+
+def _evaluate(x, jacobian, ext, args, extra):
+    """(r (2N,), f (N, 2), ab (16, 2N) or empty) at x = v1.ravel(): the function that
+    :meth:`debspring.step_kernel.CardForces.bind` returns, compiled with its external
+    forces ``ext``; ``extra`` (N, 2) N, or empty: the contact forces of a joint solve."""
+    (mode, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural, measure, ub0, bea, bei,
+     scale, c, beta_h, theta, masses, v_hat, gh, held, s_held, coulomb, c_blocks, v_pred,
+     q_base, v_base) = args
+    codes, g, drag, rates = ext
+    n = q_base.shape[0]
+    v1 = x.reshape((n, 2))
+    q = q_base + beta_h * v1
+    v = v_base + theta * v1
+    force = np.empty((n, 2))
+    dv = np.empty((n, 2, 2))
+    has_dv = _external(codes, g, drag, rates, masses, v, force, dv)
+    no_blocks = np.empty((0, 2, 2))
+    if jacobian:
+        ab = np.empty((STORAGE_ROWS, 2 * n))
+        if not has_dv:
+            dv = no_blocks
+    else:
+        ab = np.empty((STORAGE_ROWS, 0))
+        dv = no_blocks
+    r, f = np.empty(2 * n), np.empty((n, 2))
+    step_kernel._card_step(mode, q, v, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural,
+                           measure, ub0, bea, bei, scale, jacobian, c, v1, force,
+                           extra, no_blocks, dv, beta_h, theta, masses, v_hat, gh,
+                           held, s_held, coulomb, c_blocks, v_pred, r, f, ab)
+    return r, f, ab
+
+
+def _band_solve(gbsv, ab, rhs):
+    """LAPACK gbsv on a gbsv-storage matrix ``ab`` (16, n) and ``rhs`` (n,): the solution,
+    or NaNs where the matrix is singular (as :func:`debspring.banded.solve`)."""
+    n = ab.shape[1]
+    lu = ab.T.copy()            # (n, 16) row-major: the (16, n) column-major array LAPACK reads
+    b = rhs.copy()
+    ints = np.array([n, HALF_BANDWIDTH, HALF_BANDWIDTH, 1, STORAGE_ROWS, n, 0], np.int32)
+    pivots = np.empty(n, np.int32)
+    gbsv(ints[0:].ctypes.data, ints[1:].ctypes.data, ints[2:].ctypes.data,
+         ints[3:].ctypes.data, lu.ctypes.data, ints[4:].ctypes.data, pivots.ctypes.data,
+         b.ctypes.data, ints[5:].ctypes.data, ints[6:].ctypes.data)
+    if ints[6] > 0:
+        b[:] = np.nan
+    return b
+
+
+def _norm(r, scale):
+    out = 0.0
+    for i in range(r.shape[0]):
+        out = max(out, abs(r[i] * scale[i]))
+    return out
+
+
+def _merit(r, scale):
+    rs = r * scale
+    m = np.dot(rs, rs)
+    return m if np.isfinite(m) else np.inf
+
+
+def _backtrack(ext, args, scale, x, dx, merit):
+    """:func:`debspring.newton._backtrack`: halve from 1/2 until Armijo holds."""
+    best, best_merit = x + dx, np.inf
+    alpha = 0.5
+    for _ in range(11):
+        trial = x + alpha * dx
+        m = _merit(_evaluate(trial, False, ext, args, _NO_EXTRA)[0], scale)
+        if m <= (1.0 - 1e-4 * alpha) * merit:
+            return trial
+        if m < best_merit:
+            best, best_merit = trial, m
+        alpha *= 0.5
+    return best
+
+
+def _newton(gbsv, ext, args, x0, scale, tol_terms, max_iterations, line_search, step_tol):
+    """:func:`debspring.newton.solve` of one card: (x, iterations, residual, converged,
+    f at x). ``tol_terms`` (rtol, v_scale, floor, fixed): the tolerance
+    rtol max(v_scale, kick) + floor of the first scaled residual ``kick``, or ``fixed``
+    where it is not negative."""
+    x = x0.copy()
+    r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+    merit = _merit(r, scale)
+    norm = _norm(r, scale)
+    rtol, v_scale, floor, fixed = tol_terms
+    tol = fixed if fixed >= 0.0 else rtol * max(v_scale, norm) + floor
+    best_x, best_merit, best_dx = x, np.inf, x
+    have_best = False
+    stalled = 0
+    for it in range(1, max_iterations + 1):
+        if not np.isfinite(norm):
+            return x, it - 1, norm, False, f
+        if norm <= tol:
+            return x, it - 1, norm, True, f
+        dx = _band_solve(gbsv, jac, -r)
+        if not np.isfinite(dx).all():
+            if not (line_search and stalled):
+                return x, it, np.nan, False, f
+            x = _backtrack(ext, args, scale, best_x, best_dx, best_merit)
+            r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+            merit = _merit(r, scale)
+            norm, stalled = _norm(r, scale), 0
+            continue
+        if not have_best or merit < best_merit:
+            best_x, best_merit, best_dx, stalled, have_best = x, merit, dx, 0, True
+        # the watchdog step (newton._watchdog_step)
+        x = x + dx
+        r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+        merit = _merit(r, scale)
+        if line_search and not merit <= (1.0 - 1e-4) * best_merit:
+            if stalled < WATCHDOG and np.isfinite(merit):
+                stalled += 1
+            else:
+                x = _backtrack(ext, args, scale, best_x, best_dx, best_merit)
+                r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+                merit = _merit(r, scale)
+                stalled = 0
+        previous, norm = norm, _norm(r, scale)
+        if norm <= 100.0 * tol and (np.abs(dx).max() <= step_tol or norm > STAGNATION * previous):
+            return x, it, norm, True, f
+    return x, max_iterations, norm, norm <= tol, f
+
+
+def available() -> bool:
+    """Whether the compiled solve is in use: the compiled step's conditions, and
+    ``ENABLED`` (the tests and the benchmark set it False to run the Python iterations)."""
+    return ENABLED and _COMPILED and step_kernel.available()
+
+
+#: Off: every solve runs :func:`debspring.newton.solve` (the reference).
+ENABLED = True
+
+
+_COMPILED = step_kernel._COMPILED
+_GBSV = None
+if _COMPILED:
+    from numba.extending import get_cython_function_address
+
+    _nb = kernels.numba
+    _external = _nb.njit(cache=True)(_external)
+    _evaluate = _nb.njit(cache=True)(_evaluate)
+    _band_solve = _nb.njit(cache=True)(_band_solve)
+    _norm = _nb.njit(cache=True)(_norm)
+    _merit = _nb.njit(cache=True)(_merit)
+    _backtrack = _nb.njit(cache=True)(_backtrack)
+    _newton = _nb.njit(cache=True)(_newton)
+    # a ctypes pointer passed as an argument, not read as a global, so the solve caches
+    _P = ctypes.c_void_p
+    _GBSV = ctypes.CFUNCTYPE(None, *[_P] * 10)(
+        get_cython_function_address("scipy.linalg.cython_lapack", "dgbsv"))
+
+
+def external_terms(system) -> tuple | None:
+    """The external forces of ``system`` as the compiled solve takes them (codes, g (2,)
+    m/s^2, drag coefficients (N,) kg/m, damping rates by term 1/s), cached on the system;
+    None where one is a force it does not evaluate."""
+    hit = system.__dict__.get("_compiled_external", False)
+    if hit is not False:
+        return hit
+    from .spring.world import QuadraticDrag     # the scene's drag, a node-local force
+
+    n = system.beam.n_nodes
+    codes, g, drag, rates = [], np.zeros(2), np.zeros(n), []
+    out = None
+    for force in system.forces:
+        if type(force) is Gravity:
+            codes.append(GRAVITY)
+            g = np.asarray(force.g, float)
+        elif type(force) is QuadraticDrag and not codes.count(DRAG):
+            codes.append(DRAG)
+            drag = np.ascontiguousarray(force.coefficients, dtype=float)
+        elif type(force) is ViscousDamping:
+            codes.append(DAMPING)
+        else:
+            break
+        rates.append(float(force.rate) if codes[-1] == DAMPING else 0.0)
+    else:
+        if codes:
+            out = (np.array(codes, np.int64), g, drag, np.array(rates))
+    object.__setattr__(system, "_compiled_external", out)   # a cache, not a field
+    return out
+
+
+def bind(kernel: step_kernel.CardForces, problem):
+    """The residual function x -> (r, f, J or None) of ``problem`` for
+    :meth:`debspring.step_kernel.CardForces.bind`'s callers, its external forces
+    evaluated in the compiled call where :func:`external_terms` knows them (a joint solve
+    of the card with others calls it at every iteration); else ``kernel.bind``'s."""
+    ext = external_terms(problem.system) if available() else None
+    if ext is None:
+        return kernel.bind(problem)
+    args = tuple(step_kernel._writable(a) if isinstance(a, np.ndarray) and a.dtype == float
+                 else a for a in kernel.arguments(problem))
+    problem._kernel_terms = (ext, args)
+    writable = step_kernel._writable
+
+    def evaluate(x: Array, jacobian: bool) -> tuple[Array, Array, Array | None]:
+        extra = _NO_EXTRA if problem.extra is None else writable(problem.extra)
+        r, f, ab = _evaluate(writable(x), jacobian, ext, args, extra)
+        return r, f, (ab if jacobian else None)
+
+    return evaluate
+
+
+def solve(problem, options: NewtonOptions, start: Array | None = None
+          ) -> tuple[Array, int, float, bool, Array] | None:
+    """:meth:`debspring.step_problem.StepProblem.solve`'s Newton solve in one compiled
+    call: (x, iterations, residual, converged, net force f (N, 2) in N at x), or None
+    where it does not apply (module docstring)."""
+    terms = problem.__dict__.get("_kernel_terms")
+    if (terms is None or not available() or problem.extra is not None
+            or options.linear_solver != "banded"):
+        return None
+    ext, args = terms
+    rtol, v_scale, floor = problem.tolerance_terms
+    fixed = -1.0
+    x0 = problem.x0
+    if start is not None:
+        fixed, x0 = problem.cold_tolerance(), start
+    x, iterations, norm, converged, f = _newton(
+        _GBSV, ext, args, step_kernel._writable(np.asarray(x0, float)), problem.scale,
+        (rtol, v_scale, floor, fixed), options.max_iterations, options.line_search,
+        problem.step_tol)
+    return x, int(iterations), float(norm), bool(converged), f
