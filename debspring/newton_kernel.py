@@ -28,51 +28,98 @@ from numpy.typing import NDArray
 
 from . import kernels, step_kernel
 from .banded import HALF_BANDWIDTH, STORAGE_ROWS
-from .forces import Gravity, ViscousDamping
+from .forces import Gravity, PointForce, ViscousDamping
 from .newton import STAGNATION, WATCHDOG, NewtonOptions
 
 Array = NDArray[np.float64]
 
-#: The external forces the compiled solve evaluates itself, by code.
-GRAVITY, DRAG, DAMPING = 0, 1, 2
+#: The external forces the compiled solve evaluates itself, by code: gravity, drag,
+#: mass-proportional damping, a force constant over the step (a point force at the step's
+#: time, an exact-Coulomb slip friction), regularised Coulomb friction, the PD hand.
+GRAVITY, DRAG, DAMPING, CONSTANT, FRICTION, HAND = 0, 1, 2, 3, 4, 5
 _NO_EXTRA = np.zeros((0, 2))
 
 
-def _external(codes, g, drag, rates, masses, v, force, dv):
-    """Sum the external forces ``codes`` at velocities v (N, 2), m/s, into ``force``
-    (N, 2), N, and their velocity Jacobians into ``dv`` (N, 2, 2), N s/m (left empty
-    where none has one); returns whether any had one. Gravity m_i g, drag -c_i |v_i| v_i
-    (the loop of :func:`debspring.kernels.quadratic_drag`), damping -gamma m_i v_i, in
-    the order of ``codes`` as System.external adds them."""
+def _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force, dq, dv):
+    """Sum the external forces ``codes`` (K,) at positions q and velocities v (N, 2), m
+    and m/s, into ``force`` (N, 2), N, and their Jacobians into ``dq`` (N, 2, 2), N/m, and
+    ``dv``, N s/m, in the order of ``codes``, as System.external adds them (each the
+    arithmetic of its force's own ``evaluate``); returns whether any had a dq and a dv.
+
+    Term k reads ``scalars[k]`` (gravity: g_x, g_y; damping: its rate gamma 1/s; friction:
+    1 where its velocity is the midpoint's, 2 v - v0), ``nodal[k]`` (N, 2, 3) (drag: its
+    coefficients c_i kg/m in [:, 0, 0]; constant: the force in [:, :, 0]; friction: mu R_n
+    / s in [:, 0, 0], the surface velocity in [:, :, 1], v0 in [:, :, 2]) and
+    ``blocks_in[k]`` (N, 2, 4) (friction: its projector I - n n^T in [:, :, :2] and
+    Jacobian in [:, :, 2:]); the hand ``hand`` (node, top x, y, axis x, y, target m,
+    feed-forward N, kp N/m, kd N s/m, ramp factor)."""
     n = v.shape[0]
-    term = np.empty((n, 2))
-    blocks = np.empty((n, 2, 2))
-    has_dv = False
+    term = np.zeros((n, 2))
+    tdv = np.zeros((n, 2, 2))
+    has_dq = has_dv = False
     for k in range(codes.shape[0]):
         code = codes[k]
+        term_dv = True
         if code == GRAVITY:
+            term_dv = False
             for i in range(n):
                 for a in range(2):
-                    term[i, a] = masses[i] * g[a]
+                    term[i, a] = masses[i] * scalars[k, a]
         elif code == DRAG:
-            kernels._drag_loop(v, drag, term, blocks)
-        else:
+            kernels._drag_loop(v, nodal[k, :, 0, 0].copy(), term, tdv)
+        elif code == DAMPING:
             for i in range(n):
-                minus_c = -(rates[k] * masses[i])
+                minus_c = -(scalars[k, 0] * masses[i])
                 for a in range(2):
                     term[i, a] = minus_c * v[i, a]
                     for b in range(2):
-                        blocks[i, a, b] = minus_c * (1.0 if a == b else 0.0)
-        for i in range(n):
+                        tdv[i, a, b] = minus_c * (1.0 if a == b else 0.0)
+        elif code == CONSTANT:
+            term_dv = False
+            for i in range(n):
+                for a in range(2):
+                    term[i, a] = nodal[k, i, a, 0]
+        elif code == FRICTION:       # friction.CoulombFriction.evaluate
+            for i in range(n):
+                w0, w1 = v[i, 0], v[i, 1]
+                if scalars[k, 0] != 0.0:
+                    w0, w1 = 2.0 * w0 - nodal[k, i, 0, 2], 2.0 * w1 - nodal[k, i, 1, 2]
+                w0, w1 = w0 - nodal[k, i, 0, 1], w1 - nodal[k, i, 1, 1]
+                for a in range(2):
+                    vt = blocks_in[k, i, a, 0] * w0 + blocks_in[k, i, a, 1] * w1
+                    term[i, a] = -nodal[k, i, 0, 0] * vt
+                    for b in range(2):
+                        tdv[i, a, b] = blocks_in[k, i, a, 2 + b]
+        else:                        # hand.PDHand.evaluate
+            node = int(hand[0])
+            d = (hand[1] - q[node, 0]) * hand[3] + (hand[2] - q[node, 1]) * hand[4]
+            d_rate = -(v[node, 0] * hand[3] + v[node, 1] * hand[4])
+            push = hand[6] + hand[7] * (d - hand[5]) + hand[8] * d_rate
+            s = hand[9]
+            term[:, :] = 0.0
+            tdv[:, :, :] = 0.0
             for a in range(2):
-                force[i, a] = term[i, a] if k == 0 else force[i, a] + term[i, a]
-        if code != GRAVITY:
+                term[node, a] = s * push * hand[3 + a]
             for i in range(n):
                 for a in range(2):
                     for b in range(2):
-                        dv[i, a, b] = blocks[i, a, b] if not has_dv else dv[i, a, b] + blocks[i, a, b]
+                        dq[i, a, b] = 0.0
+            for a in range(2):
+                for b in range(2):
+                    aa = hand[3 + a] * hand[3 + b]
+                    dq[node, a, b] = -s * hand[7] * aa
+                    tdv[node, a, b] = -s * hand[8] * aa
+            has_dq = True
+        for i in range(n):
+            for a in range(2):
+                force[i, a] = term[i, a] if k == 0 else force[i, a] + term[i, a]
+        if term_dv:
+            for i in range(n):
+                for a in range(2):
+                    for b in range(2):
+                        dv[i, a, b] = tdv[i, a, b] if not has_dv else dv[i, a, b] + tdv[i, a, b]
             has_dv = True
-    return has_dv
+    return has_dq, has_dv
 
 
 def _evaluate(x, jacobian, ext, args, extra):
@@ -82,26 +129,29 @@ def _evaluate(x, jacobian, ext, args, extra):
     (mode, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural, measure, ub0, bea, bei,
      scale, c, beta_h, theta, masses, v_hat, gh, held, s_held, coulomb, c_blocks, v_pred,
      q_base, v_base) = args
-    codes, g, drag, rates = ext
+    codes, scalars, nodal, blocks_in, hand = ext
     n = q_base.shape[0]
     v1 = x.reshape((n, 2))
     q = q_base + beta_h * v1
     v = v_base + theta * v1
     force = np.empty((n, 2))
-    dv = np.empty((n, 2, 2))
-    has_dv = _external(codes, g, drag, rates, masses, v, force, dv)
+    dq, dv = np.empty((n, 2, 2)), np.empty((n, 2, 2))
+    has_dq, has_dv = _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force,
+                               dq, dv)
     no_blocks = np.empty((0, 2, 2))
     if jacobian:
         ab = np.empty((STORAGE_ROWS, 2 * n))
+        if not has_dq:
+            dq = no_blocks
         if not has_dv:
             dv = no_blocks
     else:
         ab = np.empty((STORAGE_ROWS, 0))
-        dv = no_blocks
+        dq = dv = no_blocks
     r, f = np.empty(2 * n), np.empty((n, 2))
     step_kernel._card_step(mode, q, v, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural,
                            measure, ub0, bea, bei, scale, jacobian, c, v1, force,
-                           extra, no_blocks, dv, beta_h, theta, masses, v_hat, gh,
+                           extra, dq, dv, beta_h, theta, masses, v_hat, gh,
                            held, s_held, coulomb, c_blocks, v_pred, r, f, ab)
     return r, f, ab
 
@@ -227,35 +277,57 @@ if _COMPILED:
         get_cython_function_address("scipy.linalg.cython_lapack", "dgbsv"))
 
 
-def external_terms(system) -> tuple | None:
-    """The external forces of ``system`` as the compiled solve takes them (codes, g (2,)
-    m/s^2, drag coefficients (N,) kg/m, damping rates by term 1/s), cached on the system;
-    None where one is a force it does not evaluate."""
-    hit = system.__dict__.get("_compiled_external", False)
-    if hit is not False:
-        return hit
+def external_terms(system, t: float) -> tuple | None:
+    """The external forces of ``system`` at time ``t`` (s) as the compiled residual takes
+    them (:func:`_external`'s codes, scalars, nodal and block arrays, hand), or None where
+    one is a force it does not evaluate. The forces that depend on time alone (a point
+    force, the hand's ramp) are taken at ``t``, the time of the step's forces."""
+    from .friction import CoulombFriction, SlipFriction
+    from .hand import PDHand
     from .spring.world import QuadraticDrag     # the scene's drag, a node-local force
 
+    forces = system.forces
     n = system.beam.n_nodes
-    codes, g, drag, rates = [], np.zeros(2), np.zeros(n), []
-    out = None
-    for force in system.forces:
-        if type(force) is Gravity:
-            codes.append(GRAVITY)
-            g = np.asarray(force.g, float)
-        elif type(force) is QuadraticDrag and not codes.count(DRAG):
-            codes.append(DRAG)
-            drag = np.ascontiguousarray(force.coefficients, dtype=float)
-        elif type(force) is ViscousDamping:
-            codes.append(DAMPING)
+    k_all = len(forces)
+    codes = np.empty(k_all, np.int64)
+    scalars = np.zeros((k_all, 2))
+    nodal = np.zeros((k_all, n, 2, 3))
+    blocks = np.zeros((k_all, n, 2, 4))
+    hand = np.zeros(10)
+    hands = 0
+    for k, force in enumerate(forces):
+        kind = type(force)
+        if kind is Gravity:
+            codes[k] = GRAVITY
+            scalars[k] = force.g
+        elif kind is QuadraticDrag:
+            codes[k] = DRAG
+            nodal[k, :, 0, 0] = force.coefficients
+        elif kind is ViscousDamping:
+            codes[k] = DAMPING
+            scalars[k, 0] = force.rate
+        elif kind is PointForce or kind is SlipFriction:
+            codes[k] = CONSTANT
+            nodal[k, :, :, 0] = force.evaluate(t, np.zeros((n, 2)), np.zeros((n, 2)), None).force
+        elif kind is CoulombFriction:
+            codes[k] = FRICTION
+            if force.start is not None:
+                scalars[k, 0] = 1.0
+                nodal[k, :, :, 2] = force.start
+            nodal[k, :, 0, 0] = force.coefficient
+            nodal[k, :, :, 1] = force.surface_velocity
+            blocks[k, :, :, :2] = force._projector
+            blocks[k, :, :, 2:] = force._jacobian
+        elif kind is PDHand and hands == 0:
+            codes[k] = HAND
+            hands = 1
+            hand[:] = (force.node, *force._top, *force._axis, force.target, force.feed_forward,
+                       force.kp, force.kd, force.ramp(t))
         else:
-            break
-        rates.append(float(force.rate) if codes[-1] == DAMPING else 0.0)
-    else:
-        if codes:
-            out = (np.array(codes, np.int64), g, drag, np.array(rates))
-    object.__setattr__(system, "_compiled_external", out)   # a cache, not a field
-    return out
+            return None
+    if not k_all:
+        return None
+    return codes, scalars, nodal, blocks, hand
 
 
 def bind(kernel: step_kernel.CardForces, problem):
@@ -263,7 +335,7 @@ def bind(kernel: step_kernel.CardForces, problem):
     :meth:`debspring.step_kernel.CardForces.bind`'s callers, its external forces
     evaluated in the compiled call where :func:`external_terms` knows them (a joint solve
     of the card with others calls it at every iteration); else ``kernel.bind``'s."""
-    ext = external_terms(problem.system) if available() else None
+    ext = external_terms(problem.system, problem.stencil.t_eval) if available() else None
     if ext is None:
         return kernel.bind(problem)
     args = tuple(step_kernel._writable(a) if isinstance(a, np.ndarray) and a.dtype == float

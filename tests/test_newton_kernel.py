@@ -9,9 +9,12 @@ import pytest
 from debspring import Card, Constraints, DiscreteBeam, Gravity, State, System, buckle, newton_kernel
 from debspring.damping import make_damped_integrator
 from debspring.forces import PointForce, ViscousDamping
+from debspring.friction import CoulombFriction, SlipFriction
+from debspring.hand import PDHand
 from debspring.integrators import make_integrator
 from debspring.newton import NewtonOptions
 from debspring.spring import QuadraticDrag
+from debspring.spring.world import pulse
 
 pytestmark = pytest.mark.skipif(not newton_kernel.available(), reason="numba not installed")
 
@@ -33,7 +36,8 @@ def _problem(name, forces, dt, constrained=False, seed=5):
     if constrained:
         cons.slide([0, 1, 2], (0.0, 1.0))
     integ = make_damped_integrator(name, BETA, beta_bend=BETA)
-    state = State(0.0, q, v, (q - dt * v, v, dt))
+    # 4 ms: the hand's push mid-ramp and the pulse near its peak (both 0 at t = 0)
+    state = State(0.004, q, v, (q - dt * v, v, dt))
     return integ.problem(System(beam, forces(beam)), state, dt, cons)
 
 
@@ -43,6 +47,27 @@ def _air(beam):
 
 def _damped(beam):
     return [Gravity(), QuadraticDrag(np.full(beam.n_nodes, 2e-4)), ViscousDamping(5.0)]
+
+
+def _held(beam):
+    """Phase I's forces: the PD hand on the bottom node, mid-ramp, and the sin^2 pulse."""
+    hand = PDHand(0, (0.0, 0.08), (0.0, 1.0), 0.075, 0.05, kp=5.0, kd=0.2, ramp_time=0.03)
+    return _damped(beam) + [hand, PointForce(12, pulse(np.array([1e-3, 0.0]), 0.01))]
+
+
+def _sliding(beam):
+    """Friction of a landing: regularised Coulomb on three nodes (the midpoint's form,
+    from the start velocities) and an exact-Coulomb slip load on two."""
+    n = beam.n_nodes
+    rng = np.random.default_rng(4)
+    normal = np.tile([0.0, 1.0], (n, 1))
+    coefficient = np.zeros(n)
+    coefficient[:3] = 0.4
+    slip = np.zeros((n, 2))
+    slip[3:5, 0] = -2e-3
+    return _air(beam) + [CoulombFriction(normal, coefficient, 0.01 * rng.standard_normal((n, 2)),
+                                         start=rng.standard_normal((n, 2))),
+                         SlipFriction(slip)]
 
 
 def _solve_both(make, start=None):
@@ -60,7 +85,11 @@ def _solve_both(make, start=None):
     return whole, step, residual, reference
 
 
-@pytest.mark.parametrize("forces", [_air, _damped], ids=["air", "damped"])
+FORCES = [_air, _damped, _held, _sliding]
+FORCE_IDS = ["air", "damped", "hand", "friction"]
+
+
+@pytest.mark.parametrize("forces", FORCES, ids=FORCE_IDS)
 @pytest.mark.parametrize("name", ["energy-midpoint", "invariant-euler", "implicit-euler"])
 @pytest.mark.parametrize("dt", [1e-4, 1e-3, 8e-3])
 def test_compiled_solve_takes_the_python_iterations(name, forces, dt):
@@ -108,10 +137,20 @@ def test_the_solve_a_scheme_takes_is_the_compiled_one():
     np.testing.assert_array_equal(step.state.velocities, whole[0].reshape(-1, 2))
 
 
-@pytest.mark.parametrize("case", ["point force", "contact force", "dense solver", "numpy step"])
+class _Spring:
+    """A force the compiled residual does not know: a linear spring of node 3 to the
+    origin, 1 N/m."""
+
+    def evaluate(self, t, positions, velocities, masses):
+        from debspring.forces import NodeForce
+        f = np.zeros_like(positions)
+        f[3] = -positions[3]
+        return NodeForce(f)
+
+
+@pytest.mark.parametrize("case", ["unknown force", "contact force", "dense solver", "numpy step"])
 def test_it_leaves_what_it_does_not_know_to_python(case):
-    forces = (lambda beam: [Gravity(), PointForce(3, (0.0, 1e-3))]) if case == "point force" \
-        else _air
+    forces = (lambda beam: [Gravity(), _Spring()]) if case == "unknown force" else _air
     problem = _problem("energy-midpoint", forces, 1e-3)
     options = OPTIONS
     if case == "contact force":
@@ -127,7 +166,7 @@ def test_it_leaves_what_it_does_not_know_to_python(case):
     assert step is not None
 
 
-@pytest.mark.parametrize("forces", [_air, _damped], ids=["air", "damped"])
+@pytest.mark.parametrize("forces", FORCES, ids=FORCE_IDS)
 def test_the_residual_with_compiled_forces_is_the_python_one(forces):
     """The residual a joint solve evaluates (with contact forces in ``extra``): its
     external forces in the compiled call against the forces' own evaluate."""
