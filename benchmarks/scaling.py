@@ -77,13 +77,20 @@ class _KernelClock:
 def instrumented() -> Iterator[_KernelClock | None]:
     """Wrap ``debspring.newton.solve``'s Jacobian callback and ``debspring.banded.solve``
     with timers for the duration of the block; yields None when the core no longer has
-    those entry points (then nothing is wrapped)."""
+    those entry points (then nothing is wrapped). The block takes the Python iterations
+    of ``newton.solve``: the compiled solve (``debspring.newton_kernel``, the same
+    iterates) has no pieces to time."""
     try:
         from debspring import banded, newton
         newton_solve, banded_solve = newton.solve, banded.solve
     except (ImportError, AttributeError):
         yield None
         return
+    try:
+        from debspring import newton_kernel
+    except ImportError:
+        newton_kernel = None
+    compiled = getattr(newton_kernel, "ENABLED", None)
     clock = _KernelClock()
     perf = time.perf_counter
 
@@ -104,10 +111,14 @@ def instrumented() -> Iterator[_KernelClock | None]:
         return newton_solve(timed_system, *args, **kwargs)
 
     newton.solve, banded.solve = timed_newton_solve, timed_banded_solve
+    if compiled is not None:
+        newton_kernel.ENABLED = False
     try:
         yield clock
     finally:
         newton.solve, banded.solve = newton_solve, banded_solve
+        if compiled is not None:
+            newton_kernel.ENABLED = compiled
 
 
 def measure(n_nodes: int, integrator: str = "energy-midpoint", dt: float = DT,

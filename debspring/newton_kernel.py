@@ -57,6 +57,8 @@ def _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force, dq, d
     term = np.zeros((n, 2))
     tdv = np.zeros((n, 2, 2))
     has_dq = has_dv = False
+    if codes.shape[0] == 0:          # no external force: System.external's zeros
+        force[:, :] = 0.0
     for k in range(codes.shape[0]):
         code = codes[k]
         term_dv = True
@@ -173,10 +175,8 @@ def _band_solve(gbsv, ab, rhs):
 
 
 def _norm(r, scale):
-    out = 0.0
-    for i in range(r.shape[0]):
-        out = max(out, abs(r[i] * scale[i]))
-    return out
+    """max |scale r|, NaN where an entry is (as NumPy's max)."""
+    return np.abs(r * scale).max() if r.shape[0] else 0.0
 
 
 def _merit(r, scale):
@@ -325,8 +325,6 @@ def external_terms(system, t: float) -> tuple | None:
                        force.kp, force.kd, force.ramp(t))
         else:
             return None
-    if not k_all:
-        return None
     return codes, scalars, nodal, blocks, hand
 
 

@@ -35,12 +35,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from . import newton
+from . import newton, semismooth_kernel
 from .contact import CONE_TOLERANCE, tangent_of
 from .contact_rows import Rows, _RowPattern
 from .integrators import StepProblem
-from .joint_solve import (_CardRows, _linearise, _newton_step, _project_columns, _row_softness,
-                          _row_targets)
+from .joint_solve import (COMPLIANCE, _CardRows, _linearise, _newton_step, _project_columns,
+                          _row_softness, _row_targets)
 
 if TYPE_CHECKING:
     from .coupling import CardContacts
@@ -210,6 +210,16 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
     start = start or {}
     x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
     tol = {k: problems[k].cold_tolerance() for k in start}
+    compiled = semismooth_kernel.iterate(problems, cards, rates, state, x, tol, friction, pinned,
+                                         MAX_ITERATIONS, MAX_SWITCHES, CONE_TOLERANCE,
+                                         COMPLIANCE)
+    if compiled is not None:     # the iterations below, step for step, in one compiled call
+        converged, iterations, normal, tangential = compiled
+        if not converged:
+            return None
+        for k in cards:
+            problems[k].extra = normal[k] + tangential[k]
+        return state.solution(x, normal, tangential, iterations)
     rho: Array | None = None
     piece: _Piece | None = None
     last: dict[int, float] = {}

@@ -1,0 +1,518 @@
+"""The semismooth Newton iterations of :func:`debspring.semismooth.semismooth_solve` in
+one compiled call.
+
+A semismooth solve of the card released against the card behind it takes about four
+iterations, and each cost some 0.7 ms, of which the arithmetic (two card residuals and
+band Jacobians, two multi-column band solves, a Schur matrix of up to 50 rows) is a
+tenth: the rest is Python around small arrays. Here the iterations run compiled, step
+for step as in :mod:`debspring.semismooth`: the active set of Alart & Curnier's (1991)
+complementarity functions (:func:`_decide`), the rows of its piece (:func:`_piece_rows`),
+each card's residual with its contact forces (:func:`debspring.newton_kernel._evaluate`),
+the joint Newton step through the cards' band Jacobians and the multipliers' Schur
+complement (Wriggers 2006, sec. 6.3; :func:`_newton_step`), and the rows' stiffness rho.
+The set-up (the candidate rows, their targets and softness) and the result stay in
+:mod:`debspring.semismooth`. The same LAPACK and BLAS routines, and NumPy's pairwise sum
+for the one mean, keep every iterate the Python loop's to the last bit
+(``tests/test_semismooth_kernel.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernels, newton_kernel
+from .banded import HALF_BANDWIDTH, STORAGE_ROWS
+from .newton import STAGNATION
+
+#: Outcomes of :func:`_iterate`.
+CONVERGED, FAILED = 0, 1
+
+
+def _block_sum(a, lo, n):
+    """NumPy's sum of a block of at most 128 entries a[lo:lo+n]: eight running sums
+    combined pairwise, then the remainder."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+def _pairwise_sum(a):
+    """NumPy's pairwise summation of ``a`` (numpy/_core/src/umath/loops_utils.h.src:
+    blocks of 128, halves rounded to a multiple of 8 above), so that a mean here is
+    NumPy's to the bit. The halving is walked with an explicit stack: numba's cache does
+    not keep recursive functions."""
+    lo_s, n_s = np.empty(64, np.int64), np.empty(64, np.int64)
+    stage, left = np.zeros(64, np.int64), np.zeros(64)
+    lo_s[0], n_s[0] = 0, a.shape[0]
+    top, value, returning = 0, 0.0, False
+    while top >= 0:
+        if returning:                # a half's sum arrives at frame ``top``
+            if stage[top] == 1:
+                left[top], stage[top], returning = value, 2, False
+            else:
+                value = left[top] + value
+                top -= 1
+            continue
+        if n_s[top] <= 128:
+            value, returning = _block_sum(a, lo_s[top], n_s[top]), True
+            top -= 1
+            continue
+        n2 = n_s[top] // 2
+        n2 -= n2 % 8
+        if stage[top] == 0:          # first the lower half, then the upper one
+            stage[top], lo_s[top + 1], n_s[top + 1] = 1, lo_s[top], n2
+        else:
+            stage[top], lo_s[top + 1], n_s[top + 1] = 3, lo_s[top] + n2, n_s[top] - n2
+        top += 1
+        stage[top] = 0
+    return value
+
+
+def _mv(a, x):
+    """a @ x, zeros where a dimension is 0 (BLAS is not called on empty operands)."""
+    if a.shape[0] == 0 or a.shape[1] == 0:
+        return np.zeros(a.shape[0])
+    return np.dot(a, x)
+
+
+def _mm(a, b):
+    """a @ b, zeros where a dimension is 0."""
+    if a.shape[0] == 0 or a.shape[1] == 0 or b.shape[1] == 0:
+        return np.zeros((a.shape[0], b.shape[1]))
+    return np.dot(a, b)
+
+
+def _decide(g, soft, rho, have_rho, friction, pinned, active, stick, slip, lam_n, lam_t,
+            switches, max_switches, cone_tolerance):
+    """:meth:`debspring.semismooth._State.decide`, on the state arrays in place."""
+    m = active.shape[0]
+    if m == 0:
+        return False
+    g_n = g[:m] + soft[:m] * lam_n
+    may = switches < max_switches
+    if not have_rho:
+        changed = False
+        for i in range(m):
+            if not active[i] and g_n[i] < 0.0 and may[i]:
+                active[i] = True
+                if friction > 0.0:
+                    stick[i] = True
+                switches[i] += 1
+                changed = True
+        return changed
+    sigma_n = lam_n - rho * g_n
+    new_active = np.empty(m, np.bool_)
+    new_stick, new_slip = stick.copy(), slip.copy()
+    for i in range(m):
+        new_active[i] = (sigma_n[i] > 0.0 if may[i] else active[i]) or pinned[i]
+    if friction > 0.0:
+        for i in range(m):
+            t = lam_t[i] if stick[i] else friction * slip[i] * lam_n[i]
+            g_t = g[m + i] + (soft[m + i] * lam_t[i] if stick[i] else 0.0)
+            sigma_t = t - rho[i] * g_t
+            radius = friction * max(sigma_n[i], 0.0) * (1.0 + cone_tolerance)
+            inside = abs(sigma_t) <= radius
+            new_stick[i] = inside if may[i] else stick[i]
+            if may[i] and not inside and sigma_t != 0.0:
+                new_slip[i] = np.sign(sigma_t)
+            if new_active[i] and not active[i] and may[i]:
+                new_stick[i] = inside or sigma_t == 0.0
+    changed = False
+    for i in range(m):
+        st = new_stick[i] and new_active[i]
+        ch = (new_active[i] != active[i]) or (new_active[i] and ((st != stick[i])
+                                                                 or (not st and new_slip[i] != slip[i])))
+        was_slip = active[i] and not stick[i]
+        if new_active[i] and st:
+            if was_slip:
+                lam_t[i] = friction * slip[i] * lam_n[i]
+        else:
+            lam_t[i] = 0.0
+        if not new_active[i]:
+            lam_n[i] = 0.0
+        active[i], stick[i], slip[i] = new_active[i], st, new_slip[i]
+        if ch:
+            switches[i] += 1
+            changed = True
+    return changed
+
+
+def _piece(active, stick, slip, friction, m):
+    """:func:`debspring.semismooth._piece`'s rows: (at, partner, friction_of)."""
+    idx = np.flatnonzero(active)
+    if friction > 0.0:
+        ts = idx[stick[idx]]
+    else:
+        ts = idx[:0]
+    at = np.concatenate((idx, m + ts))
+    partner = np.concatenate((m + idx, np.full(len(ts), -1, np.int64)))
+    friction_of = np.zeros(len(at))
+    for j in range(len(idx)):
+        slipping = 1.0 if (not stick[idx[j]] and friction > 0.0) else 0.0
+        friction_of[j] = friction * slip[idx[j]] * slipping
+    return at, partner, friction_of
+
+
+def _piece_rows(where, A_all, D_all, at, partner, friction_of, gh, held, s_held):
+    """One card's part of a piece (:class:`debspring.semismooth._PieceRows`): its rows
+    ``own`` among the piece's, A, D, the normal part of D, and the columns
+    [0 | gh S D^T] (R_k + 1, 2N), the band solve's right-hand sides transposed."""
+    sel = where[at]
+    own = np.flatnonzero(sel >= 0)
+    rk, ndof = len(own), A_all.shape[1]
+    A = np.empty((rk, ndof))
+    D = np.empty((rk, ndof))
+    normal_D = np.empty((rk, ndof))
+    for j in range(rk):
+        row = sel[own[j]]
+        normal = partner[own[j]] >= 0
+        t_row = where[partner[own[j]]] if normal else where[at[own[j]]]
+        fo = friction_of[own[j]]
+        for i in range(ndof):
+            A[j, i] = A_all[row, i]
+            normal_D[j, i] = D_all[row, i] if normal else 0.0
+            D[j, i] = D_all[row, i] + fo * D_all[t_row, i]
+    cols = np.zeros((rk + 1, ndof))
+    for j in range(rk):
+        for i in range(ndof):
+            cols[j + 1, i] = gh * D[j, i]
+    for h in range(held.shape[0]):       # joint_solve._project_columns: S on each column
+        i2 = 2 * held[h]
+        for j in range(1, rk + 1):
+            c0, c1 = cols[j, i2], cols[j, i2 + 1]
+            cols[j, i2] = s_held[h, 0, 0] * c0 + s_held[h, 0, 1] * c1
+            cols[j, i2 + 1] = s_held[h, 1, 0] * c0 + s_held[h, 1, 1] * c1
+    return own, A, D, normal_D, cols
+
+
+def _back_substitute(gbsv, ab, r, cols):
+    """J^-1 [-r | gh S D^T] as (1 + R_k, 2N) rows (the columns of
+    :meth:`debspring.joint_solve._CardRows.back_substitute`); ok False where the LU fails."""
+    n = ab.shape[1]
+    lu = ab.T.copy()
+    b = cols.copy()
+    for i in range(n):
+        b[0, i] = -r[i]
+    ints = np.array([n, HALF_BANDWIDTH, HALF_BANDWIDTH, b.shape[0], STORAGE_ROWS, n, 0], np.int32)
+    pivots = np.empty(n, np.int32)
+    gbsv(ints[0:].ctypes.data, ints[1:].ctypes.data, ints[2:].ctypes.data,
+         ints[3:].ctypes.data, lu.ctypes.data, ints[4:].ctypes.data, pivots.ctypes.data,
+         b.ctypes.data, ints[5:].ctypes.data, ints[6:].ctypes.data)
+    return b, ints[6] == 0 and np.isfinite(b).all()
+
+
+def _card(k, cards, beam):
+    """Card k's (external terms, step arguments) of :mod:`.newton_kernel` from the stacked
+    arrays of :func:`_stack` (``cards``) and the beam's constants ``beam``."""
+    (modes, nodes, scal, ub0s, held, s_held, n_held, coulomb, c_blocks, n_coulomb,
+     codes, n_terms, scalars, nodal, blocks, hands) = cards
+    rest, lv, EA, EI, natural, measure, masses = beam
+    nh, nc, nt = n_held[k], n_coulomb[k], n_terms[k]
+    args = (modes[k], nodes[k, 0], nodes[k, 1], scal[k, 0], rest, lv, EA, EI, natural, measure,
+            ub0s[k], scal[k, 1], scal[k, 2], scal[k, 3], scal[k, 4], scal[k, 5], scal[k, 6],
+            masses, nodes[k, 2], scal[k, 7], held[k, :nh], s_held[k, :nh], coulomb[k, :nc],
+            c_blocks[k, :nc], nodes[k, 3], nodes[k, 4], nodes[k, 5])
+    ext = (codes[k, :nt], scalars[k, :nt], nodal[k, :nt], blocks[k, :nt], hands[k])
+    return ext, args
+
+
+def _rates(xs, A_alls, wheres, c):
+    """The candidate rows' rates g = sum_k A_k x_k - c (semismooth._Rates.__call__)."""
+    g = -c.copy()
+    for k in range(len(A_alls)):
+        own_all = np.flatnonzero(wheres[k] >= 0)
+        ax = _mv(A_alls[k], xs[k])
+        for j in range(len(own_all)):
+            g[own_all[j]] += ax[j]
+    return g
+
+
+def _linearise(rows, lam, xs, terms, scales, tols, tol_terms, ratio, fs):
+    """Each card's residual and band Jacobian under the contact forces of ``lam``
+    (joint_solve._linearise): (finite, all within tolerance, residuals, Jacobians); the
+    ratios to the tolerances into ``ratio``, the net forces into ``fs``, and a tolerance
+    still unset (< 0) from the card's first residual."""
+    n_cards = len(xs)
+    lins_r = [np.zeros(0) for _ in range(n_cards)]
+    lins_ab = [np.zeros((0, 0)) for _ in range(n_cards)]
+    done = True
+    for k in range(n_cards):
+        own, A, D, normal_D, cols = rows[k]
+        extra = _mv(D.T, lam[own]).reshape((-1, 2))
+        r, f, ab = newton_kernel._evaluate(xs[k].copy(), True, terms[k][0], terms[k][1], extra)
+        norm = newton_kernel._norm(r, scales[k])
+        if not np.isfinite(norm):
+            return False, False, lins_r, lins_ab
+        if tols[k] < 0.0:
+            rtol, v_scale, floor = tol_terms[k]
+            tols[k] = rtol * max(v_scale, norm) + floor
+        done = done and norm <= tols[k]
+        lins_r[k], lins_ab[k], fs[k] = r, ab, f
+        ratio[k] = norm / tols[k]
+    return True, done, lins_r, lins_ab
+
+
+def _row_residual(rows, at, lam, soft, c, xs):
+    """The piece's rows' residual soft lam - c + sum_k A_k x_k, and the velocity scale
+    max |x| of the cards."""
+    rr = np.empty(len(at))
+    for j in range(len(at)):
+        rr[j] = soft[at[j]] * lam[j] - c[at[j]]
+    v_scale = 0.0
+    for k in range(len(rows)):
+        own, A = rows[k][0], rows[k][1]
+        ax = _mv(A, xs[k])
+        for j in range(len(own)):
+            rr[own[j]] += ax[j]
+        v_scale = max(v_scale, np.abs(xs[k]).max())
+    return rr, v_scale
+
+
+def _forces(rows, lam, normals, tangentials):
+    """semismooth._Piece.forces: the contact force on each card split into its normal
+    and tangential parts, into ``normals`` and ``tangentials``."""
+    for k in range(len(rows)):
+        own, A, D, normal_D, cols = rows[k]
+        full = _mv(D.T, lam[own]).reshape((-1, 2))
+        normals[k] = _mv(normal_D.T, lam[own]).reshape((-1, 2))
+        tangentials[k] = full - normals[k]
+
+
+def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
+    """joint_solve._newton_step: the cards' velocities (``xs``, in place) and the
+    multipliers' update through the Schur complement; (ok, dlam, |diag H|)."""
+    n_rows = len(at)
+    H = np.zeros((n_rows, n_rows))
+    rhs = -rr
+    subs = [np.zeros((0, 0)) for _ in range(len(rows))]
+    for k in range(len(rows)):
+        own, A, D, normal_D, cols = rows[k]
+        s, ok = _back_substitute(gbsv, lins_ab[k], lins_r[k], cols)
+        if not ok:
+            return False, rhs, rhs
+        subs[k] = s
+        hk = _mm(A, s[1:].T)
+        for a in range(len(own)):
+            for b in range(len(own)):
+                H[own[a], own[b]] += hk[a, b]
+        a0 = _mv(A, s[0])
+        for a in range(len(own)):
+            rhs[own[a]] -= a0[a]
+    diag = np.empty(n_rows)
+    for j in range(n_rows):
+        diag[j] = abs(H[j, j])
+    top = diag.max() if n_rows else 0.0          # NaN where an entry is (as NumPy's)
+    shift = compliance * max(top, 1e-300)
+    for j in range(n_rows):
+        H[j, j] += soft[at[j]] + shift
+    dlam = np.linalg.solve(H, rhs) if n_rows else rhs
+    for k in range(len(rows)):
+        s = subs[k]
+        xs[k] = xs[k] + s[0] + _mv(s[1:].T, dlam[rows[k][0]])      # a row of (K, 2N)
+    return True, dlam, diag
+
+
+def _take(at, m, lam, lam_n, lam_t):
+    """semismooth._State.take: keep the piece's multipliers ``lam``."""
+    for j in range(len(at)):
+        if at[j] >= m:
+            lam_t[at[j] - m] = lam[j]
+        else:
+            lam_n[at[j]] = lam[j]
+
+
+def _stiffness(at, m, diag, rho):
+    """semismooth._stiffness into ``rho``: 1 / H_rr of each normal row, the mean of those
+    elsewhere; whether there was one (else rho stays as it was)."""
+    count = 0
+    for j in range(len(at)):
+        if at[j] < m:
+            count += 1
+    if count == 0:
+        return False
+    inv = np.empty(count)
+    q = 0
+    for j in range(len(at)):
+        if at[j] < m:
+            inv[q] = 1.0 / max(diag[j], 1e-300)
+            q += 1
+    rho[:] = _pairwise_sum(inv) / count
+    q = 0
+    for j in range(len(at)):
+        if at[j] < m:
+            rho[at[j]] = inv[q]
+            q += 1
+    return True
+
+
+def _iterate(gbsv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, wheres, xs, c,
+             soft, pinned, active, stick, slip, lam_n, lam_t, switches, friction,
+             max_iterations, max_switches, cone_tolerance, compliance):
+    """The iterations of :func:`debspring.semismooth.semismooth_solve` from the iterates
+    ``xs`` (K, 2N) (updated in place) and the state arrays (in place): (outcome,
+    iterations, the net forces f of the cards' last residuals, the normal and tangential
+    contact forces on each card (N, 2)). ``tols[k]`` < 0: set from card k's first
+    residual by ``tol_terms[k]`` (rtol, v_scale, floor)."""
+    n_cards, m = len(xs), active.shape[0]
+    rho, have_rho = np.zeros(m), False
+    last, ratio = np.zeros(n_cards), np.zeros(n_cards)
+    fs = [np.zeros((0, 2)) for _ in range(n_cards)]
+    normals = [np.zeros((0, 2)) for _ in range(n_cards)]
+    tangentials = [np.zeros((0, 2)) for _ in range(n_cards)]
+    terms = [_card(k, cards, beam) for k in range(n_cards)]
+    A_alls = [A_cat[offsets[k]:offsets[k + 1]] for k in range(n_cards)]
+    D_alls = [D_cat[offsets[k]:offsets[k + 1]] for k in range(n_cards)]
+    at, partner, friction_of = _piece(active, stick, slip, friction, m)
+    rows = [_piece_rows(wheres[k], A_alls[k], D_alls[k], at, partner, friction_of,
+                        terms[k][1][19], terms[k][1][20], terms[k][1][21]) for k in range(n_cards)]
+    for it in range(max_iterations + 1):
+        moved = _decide(_rates(xs, A_alls, wheres, c), soft, rho, have_rho, friction, pinned,
+                        active, stick, slip, lam_n, lam_t, switches, max_switches,
+                        cone_tolerance)
+        if it == 0 or moved:
+            at, partner, friction_of = _piece(active, stick, slip, friction, m)
+            rows = [_piece_rows(wheres[k], A_alls[k], D_alls[k], at, partner, friction_of,
+                                terms[k][1][19], terms[k][1][20], terms[k][1][21])
+                    for k in range(n_cards)]
+        lam = np.empty(len(at))
+        for j in range(len(at)):
+            lam[j] = lam_t[at[j] - m] if at[j] >= m else lam_n[at[j]]
+        finite, done, lins_r, lins_ab = _linearise(rows, lam, xs, terms, scales, tols,
+                                                   tol_terms, ratio, fs)
+        if not finite:
+            return FAILED, it, fs, normals, tangentials
+        rr, v_scale = _row_residual(rows, at, lam, soft, c, xs)
+        stalled = it >= 2
+        for k in range(n_cards):
+            stalled = stalled and ratio[k] <= 100.0 and ratio[k] > STAGNATION * last[k]
+        last[:] = ratio
+        worst = np.abs(rr).max() if len(rr) else 0.0
+        if not moved and (done or stalled) and worst <= 1e-9 * max(v_scale, 1e-6):
+            _forces(rows, lam, normals, tangentials)
+            return CONVERGED, it, fs, normals, tangentials
+        if it == max_iterations:
+            return FAILED, it, fs, normals, tangentials
+        ok, dlam, diag = _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs)
+        if not ok:
+            return FAILED, it, fs, normals, tangentials
+        _take(at, m, lam + dlam, lam_n, lam_t)
+        have_rho = _stiffness(at, m, diag, rho) or have_rho
+    return FAILED, max_iterations, fs, normals, tangentials
+
+
+def available() -> bool:
+    """Whether the compiled iterations are in use (those of :mod:`.newton_kernel`)."""
+    return ENABLED and newton_kernel.available()
+
+
+#: Off: every semismooth solve runs the Python iterations (the reference).
+ENABLED = True
+
+if newton_kernel._COMPILED:
+    _nb = kernels.numba
+    _block_sum = _nb.njit(cache=True)(_block_sum)
+    _pairwise_sum = _nb.njit(cache=True)(_pairwise_sum)
+    _mv = _nb.njit(cache=True)(_mv)
+    _mm = _nb.njit(cache=True)(_mm)
+    _decide = _nb.njit(cache=True)(_decide)
+    _piece = _nb.njit(cache=True)(_piece)
+    _piece_rows = _nb.njit(cache=True)(_piece_rows)
+    _back_substitute = _nb.njit(cache=True)(_back_substitute)
+    _card = _nb.njit(cache=True)(_card)
+    _rates = _nb.njit(cache=True)(_rates)
+    _linearise = _nb.njit(cache=True)(_linearise)
+    _row_residual = _nb.njit(cache=True)(_row_residual)
+    _forces = _nb.njit(cache=True)(_forces)
+    _newton_step = _nb.njit(cache=True)(_newton_step)
+    _take = _nb.njit(cache=True)(_take)
+    _stiffness = _nb.njit(cache=True)(_stiffness)
+    _iterate = _nb.njit(cache=True)(_iterate)
+
+
+def _stack(problems: list) -> tuple | None:
+    """The cards' compiled-residual terms (``_kernel_terms`` of :func:`newton_kernel.bind`)
+    stacked into arrays, one leading index per card, padded where their lengths differ
+    (held and Coulomb nodes, force terms), and the beam's constants; None where a card has
+    none or the cards are not of one beam."""
+    terms = [p.__dict__.get("_kernel_terms") for p in problems]
+    if any(t is None for t in terms) or any(p.system.beam is not problems[0].system.beam
+                                            for p in problems):
+        return None
+    K = len(problems)
+    a0 = terms[0][1]
+    n = a0[1].shape[0]
+    modes = np.array([t[1][0] for t in terms], np.int64)
+    nodes = np.stack([np.stack([t[1][1], t[1][2], t[1][18], t[1][24], t[1][25], t[1][26]])
+                      for t in terms])
+    scal = np.array([[t[1][i] for i in (3, 11, 12, 13, 14, 15, 16, 19)] for t in terms], float)
+    ub0s = np.zeros((K, max(n - 2, 0)))
+    held, s_held = np.zeros((K, n), np.int64), np.zeros((K, n, 2, 2))
+    coulomb, c_blocks = np.zeros((K, n), np.int64), np.zeros((K, n, 2, 2))
+    n_held, n_coulomb = np.zeros(K, np.int64), np.zeros(K, np.int64)
+    T = max(len(t[0][0]) for t in terms)
+    codes, n_terms = np.zeros((K, T), np.int64), np.zeros(K, np.int64)
+    scalars, nodal = np.zeros((K, T, 2)), np.zeros((K, T, n, 2, 3))
+    blocks, hands = np.zeros((K, T, n, 2, 4)), np.zeros((K, 10))
+    for k, (ext, args) in enumerate(terms):
+        if len(args[10]):
+            ub0s[k] = args[10]
+        h, cb = len(args[20]), len(args[22])
+        held[k, :h], s_held[k, :h], n_held[k] = args[20], args[21], h
+        coulomb[k, :cb], c_blocks[k, :cb], n_coulomb[k] = args[22], args[23], cb
+        t = len(ext[0])
+        codes[k, :t], scalars[k, :t], nodal[k, :t], blocks[k, :t] = ext[0], ext[1], ext[2], ext[3]
+        hands[k], n_terms[k] = ext[4], t
+    cards = (modes, nodes, scal, ub0s, held, s_held, n_held, coulomb, c_blocks, n_coulomb,
+             codes, n_terms, scalars, nodal, blocks, hands)
+    beam = (a0[4], a0[5], float(a0[6]), float(a0[7]), a0[8], int(a0[9]), a0[17])
+    return cards, beam
+
+
+def iterate(problems: dict, cards: list[int], rates, state, x: dict, tol: dict,
+            friction: float, pinned, max_iterations: int, max_switches: int,
+            cone_tolerance: float, compliance: float):
+    """Run the iterations compiled: (converged, iterations, normal and tangential contact
+    forces by card), with ``x`` and the ``state`` arrays updated and each problem's last
+    residual kept (as the Python loop leaves them); None where a card's residual is not
+    compiled (the caller runs the Python loop)."""
+    if not available():
+        return None
+    stacked = _stack([problems[k] for k in cards])
+    if stacked is None:
+        return None
+    per_card, beam = stacked
+    A = [rates.cards[k][2] for k in cards]
+    offsets = np.concatenate([[0], np.cumsum([len(a) for a in A])]).astype(np.int64)
+    xs = np.stack([np.asarray(x[k], float) for k in cards])
+    out = _iterate(newton_kernel._GBSV, per_card, beam,
+                   np.stack([problems[k].scale for k in cards]),
+                   np.array([problems[k].tolerance_terms for k in cards], float),
+                   np.array([tol.get(k, -1.0) for k in cards]),
+                   np.concatenate(A), np.concatenate([rates.cards[k][3] for k in cards]),
+                   offsets, np.stack([np.asarray(rates.cards[k][1], np.int64) for k in cards]),
+                   xs, rates.c, rates.soft, np.asarray(pinned, np.bool_), state.active,
+                   state.stick, state.slip, state.lam_n, state.lam_t, state.switches,
+                   float(friction), max_iterations, max_switches, cone_tolerance, compliance)
+    outcome, iterations, fs, normals, tangentials = out
+    for i, k in enumerate(cards):
+        x[k] = xs[i].copy()
+        problems[k]._last["x"], problems[k]._last["f"] = x[k], fs[i]
+    if outcome != CONVERGED:
+        return False, iterations, {}, {}
+    return True, iterations, {k: normals[i] for i, k in enumerate(cards)}, \
+        {k: tangentials[i] for i, k in enumerate(cards)}
