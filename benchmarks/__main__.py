@@ -24,7 +24,7 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "spread", "step", "contacts",
-            "solvers")
+            "solvers", "solves")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -108,6 +108,11 @@ def main(argv: list[str] | None = None) -> int:
         # the scene's two contact solvers on the default scene (and the suit)
         from . import contact_solvers
         contact_solvers.report(out, quick=args.quick)
+    if "solves" in args.only:
+        # every solve of the default scene, compiled and by the Python iterations
+        from . import solve_cost
+        rows = solve_cost.report(out, "quick" if args.quick else "default").get("rows", [])
+        failed |= not all(r[-1] for r in rows)
     rep.finish()
     return 1 if failed else 0
 

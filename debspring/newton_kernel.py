@@ -1,22 +1,29 @@
 """A card's whole Newton solve in one compiled call.
 
-:func:`debspring.newton.solve` on a :class:`~debspring.step_problem.StepProblem` costs
+:func:`debspring.newton.solve` on a :class:`~debspring.step_problem.StepProblem` cost
 about 0.5 ms for a card in the air, most of it Python between the compiled residuals of
 :mod:`debspring.step_kernel`: the external forces' objects, the band solve's wrapper, the
 watchdog's bookkeeping, a few microseconds each, at every one of some five iterations.
 Here the same iterations run in one compiled function: the residual and band Jacobian of
-:func:`debspring.step_kernel._card_step`, the external forces of a card in the air
-(gravity, quadratic drag, mass-proportional damping: the node-local forces of
-:mod:`debspring.forces` and :class:`debspring.spring.QuadraticDrag`, summed in the order
-:meth:`debspring.system.System.external` sums them), LAPACK's gbsv (the routine
-:func:`debspring.banded.solve` calls, through SciPy's Cython LAPACK), and the watchdog
-and Armijo backtracking of :func:`debspring.newton.solve` (Chamberlain et al. 1982;
-Nocedal & Wright 2006, sec. 3.1 and 15.6), step for step. It gives the same iterates to
-the last bit; ``tests/test_newton_kernel.py`` checks that on flying, held and damped cards.
+:func:`debspring.step_kernel._card_step`; the external forces of the scene (gravity, the
+air's quadratic drag, mass-proportional damping, the PD hand, a point force, the
+obstacles' regularised and slip friction: :func:`_external`, each force's own arithmetic,
+summed in the order :meth:`debspring.system.System.external` sums them); LAPACK's gbsv
+(the routine :func:`debspring.banded.solve` calls, through SciPy's Cython LAPACK); and the
+watchdog and Armijo backtracking of :func:`debspring.newton.solve` (Chamberlain et al.
+1982; Nocedal & Wright 2006, sec. 3.1 and 15.6), step for step. It gives the same
+iterates to the last bit; ``tests/test_newton_kernel.py`` checks that for each force, on
+free and held cards, where the solve converges and where it fails.
 
+:func:`bind` gives a problem this residual (a joint solve of several cards evaluates it
+at every iteration, :mod:`debspring.semismooth_kernel` inside its own compiled loop);
 :func:`solve` returns None where it does not apply (numba absent, a force it does not
-know, such as the hand or a friction force, a contact force in ``extra``, the dense
-solver), and the caller runs :func:`debspring.newton.solve`.
+know, a contact force in ``extra``, the dense solver), and the caller runs
+:func:`debspring.newton.solve`.
+
+Numba caches each module's compiled functions on its own: after an edit of this module,
+clear the ``__pycache__`` entries of the modules that call it (:mod:`.semismooth_kernel`)
+or they keep the old code (a fresh install or checkout has no such entries).
 """
 
 from __future__ import annotations

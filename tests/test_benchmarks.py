@@ -253,6 +253,21 @@ def test_step_cost_times_the_same_problem_on_both_paths():
     assert all(t.median > 0 for pair in figures.values() for t in pair)
 
 
+def test_solve_cost_takes_every_solve_of_a_scene_both_ways(tmp_path):
+    """benchmarks.solve_cost on the quick scene: both kinds of solve seen, each timed
+    both ways once per call, the two agreeing; and the CSV."""
+    from benchmarks import solve_cost
+    from debspring import newton_kernel
+    if not newton_kernel.available():
+        pytest.skip("numba not installed")
+    rows = solve_cost.report(tmp_path, "quick")["rows"]
+    assert {r[0] for r in rows} == {"newton", "semismooth"}
+    for kind, calls, py_total, co_total, py_median, co_median, agree in rows:
+        assert calls > 50 and agree
+        assert py_total > 0 and co_total > 0
+    assert (tmp_path / "solve_cost.csv").read_text().count("\n") == 3
+
+
 def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path):
     """benchmarks.contact_solvers on the default scene cut short (0.05 s after the first
     release): a row per solver, both release card 1 at the same ejection within the

@@ -11,9 +11,9 @@ It is then accepted, or halved (a ConvergenceError the scheduler catches) where
   through the other card between its nodes, where no contact row could see it);
 * an implicit Euler step creates energy through the curvature of the elastic energy along
   it (a card turned far in one step: IE_ENERGY_SLACK);
-* card-card contacts do net work on the cards (CONTACT_ENERGY_SLACK), or the obstacles'
-  normal impulses (the start reset and the reaction) give a card energy
-  (OBSTACLE_ENERGY_SLACK);
+* card-card contacts do net work on the cards, or their plastic impulse or their friction
+  does (CONTACT_ENERGY_SLACK), or the obstacles' normal impulses (the start reset and the
+  reaction) give a card energy (OBSTACLE_ENERGY_SLACK);
 * a card-card contact ends deeper than CONTACT_TOLERANCE (or, where it started deeper,
   deeper than at its start: halving does not change a depth that other rows squeeze in).
 
@@ -59,6 +59,21 @@ CONTACT_ENERGY_SLACK = 1e-6
 #: one step. Without the reset, a node the reset slowed and the reaction then pulled
 #: seemed to gain what the reset had taken, at every step size (a forced step of the deck).
 OBSTACLE_ENERGY_SLACK = 1e-5
+
+
+def _contact_gain(work: dict[int, tuple[float, float, float]]) -> float:
+    """The energy (J) the card-card contacts of a step give the cards: the largest of their
+    whole work, of their plastic impulse's (the normal forces' work with the plastic reset
+    of the start velocities, one impulse: Books.contact_work's first and third parts) and
+    of friction's. Each of the two only takes energy (Moreau 1988), so neither may pass
+    for the other: on the default deck two cards colliding in the air once had normal
+    forces give 4.67e-3 J and friction take 4.70e-3 J in one step of 1 ms, and the books
+    a negative contact dissipation."""
+    if not work:
+        return 0.0
+    impulse = sum(w[0] + w[2] for w in work.values())
+    friction = sum(w[1] for w in work.values())
+    return max(impulse + friction, impulse, friction)
 
 
 class ClusterStep:
@@ -178,7 +193,7 @@ class ClusterStep:
                                            time=t, dt=dt, residual=-term)
                 forced = True
         work = self.books.contact_work(moving, out.trials, dt)
-        made = sum(sum(w) for w in work.values())
+        made = _contact_gain(work)
         if made > CONTACT_ENERGY_SLACK:
             if not last:
                 raise ConvergenceError(f"card contacts make {made:.3g} J of energy in a step",
