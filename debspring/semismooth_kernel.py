@@ -6,214 +6,26 @@ iterations, and each cost some 0.7 ms, of which the arithmetic (two card residua
 band Jacobians, two multi-column band solves, a Schur matrix of up to 50 rows) is a
 tenth: the rest is Python around small arrays. Here the iterations run compiled, step
 for step as in :mod:`debspring.semismooth`: the active set of Alart & Curnier's (1991)
-complementarity functions (:func:`_decide`), the rows of its piece (:func:`_piece_rows`),
-each card's residual with its contact forces (:func:`debspring.newton_kernel._evaluate`),
-the joint Newton step through the cards' band Jacobians and the multipliers' Schur
-complement (Wriggers 2006, sec. 6.3; :func:`_newton_step`), and the rows' stiffness rho.
-The set-up (the candidate rows, their targets and softness) and the result stay in
-:mod:`debspring.semismooth`. The same LAPACK and BLAS routines, and NumPy's pairwise sum
-for the one mean, keep every iterate the Python loop's to the last bit
-(``tests/test_semismooth_kernel.py``).
+complementarity functions and the rows of its piece (:mod:`.active_set_kernel`), each
+card's residual with its contact forces (:func:`debspring.newton_kernel._evaluate`), the
+joint Newton step through the cards' band Jacobians and the multipliers' Schur complement
+(Wriggers 2006, sec. 6.3; :func:`_newton_step`), and the rows' stiffness rho. The set-up
+(the candidate rows, their targets and softness) and the result stay in
+:mod:`debspring.semismooth`. The products go through SciPy's BLAS where the Python loop
+used NumPy's, two builds whose kernels differ in the last bit of about one sum in fifty:
+the outcomes, iteration counts and active sets are the Python loop's, the iterates agree
+to round-off (``tests/test_semismooth_kernel.py`` has the figures).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import kernels, newton_kernel
-from .banded import HALF_BANDWIDTH, STORAGE_ROWS
+from . import active_set_kernel, dense_kernels, kernels, newton_kernel
 from .newton import STAGNATION
 
 #: Outcomes of :func:`_iterate`.
 CONVERGED, FAILED = 0, 1
-
-
-def _block_sum(a, lo, n):
-    """NumPy's sum of a block of at most 128 entries a[lo:lo+n]: eight running sums
-    combined pairwise, then the remainder."""
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r = np.empty(8)
-    for j in range(8):
-        r[j] = a[lo + j]
-    i = 8
-    while i < n - (n % 8):
-        for j in range(8):
-            r[j] += a[lo + i + j]
-        i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-def _pairwise_sum(a):
-    """NumPy's pairwise summation of ``a`` (numpy/_core/src/umath/loops_utils.h.src:
-    blocks of 128, halves rounded to a multiple of 8 above), so that a mean here is
-    NumPy's to the bit. The halving is walked with an explicit stack: numba's cache does
-    not keep recursive functions."""
-    lo_s, n_s = np.empty(64, np.int64), np.empty(64, np.int64)
-    stage, left = np.zeros(64, np.int64), np.zeros(64)
-    lo_s[0], n_s[0] = 0, a.shape[0]
-    top, value, returning = 0, 0.0, False
-    while top >= 0:
-        if returning:                # a half's sum arrives at frame ``top``
-            if stage[top] == 1:
-                left[top], stage[top], returning = value, 2, False
-            else:
-                value = left[top] + value
-                top -= 1
-            continue
-        if n_s[top] <= 128:
-            value, returning = _block_sum(a, lo_s[top], n_s[top]), True
-            top -= 1
-            continue
-        n2 = n_s[top] // 2
-        n2 -= n2 % 8
-        if stage[top] == 0:          # first the lower half, then the upper one
-            stage[top], lo_s[top + 1], n_s[top + 1] = 1, lo_s[top], n2
-        else:
-            stage[top], lo_s[top + 1], n_s[top + 1] = 3, lo_s[top] + n2, n_s[top] - n2
-        top += 1
-        stage[top] = 0
-    return value
-
-
-def _mv(a, x):
-    """a @ x, zeros where a dimension is 0 (BLAS is not called on empty operands)."""
-    if a.shape[0] == 0 or a.shape[1] == 0:
-        return np.zeros(a.shape[0])
-    return np.dot(a, x)
-
-
-def _mm(a, b):
-    """a @ b, zeros where a dimension is 0."""
-    if a.shape[0] == 0 or a.shape[1] == 0 or b.shape[1] == 0:
-        return np.zeros((a.shape[0], b.shape[1]))
-    return np.dot(a, b)
-
-
-def _decide(g, soft, rho, have_rho, friction, pinned, active, stick, slip, lam_n, lam_t,
-            switches, max_switches, cone_tolerance):
-    """:meth:`debspring.semismooth._State.decide`, on the state arrays in place."""
-    m = active.shape[0]
-    if m == 0:
-        return False
-    g_n = g[:m] + soft[:m] * lam_n
-    may = switches < max_switches
-    if not have_rho:
-        changed = False
-        for i in range(m):
-            if not active[i] and g_n[i] < 0.0 and may[i]:
-                active[i] = True
-                if friction > 0.0:
-                    stick[i] = True
-                switches[i] += 1
-                changed = True
-        return changed
-    sigma_n = lam_n - rho * g_n
-    new_active = np.empty(m, np.bool_)
-    new_stick, new_slip = stick.copy(), slip.copy()
-    for i in range(m):
-        new_active[i] = (sigma_n[i] > 0.0 if may[i] else active[i]) or pinned[i]
-    if friction > 0.0:
-        for i in range(m):
-            t = lam_t[i] if stick[i] else friction * slip[i] * lam_n[i]
-            g_t = g[m + i] + (soft[m + i] * lam_t[i] if stick[i] else 0.0)
-            sigma_t = t - rho[i] * g_t
-            radius = friction * max(sigma_n[i], 0.0) * (1.0 + cone_tolerance)
-            inside = abs(sigma_t) <= radius
-            new_stick[i] = inside if may[i] else stick[i]
-            if may[i] and not inside and sigma_t != 0.0:
-                new_slip[i] = np.sign(sigma_t)
-            if new_active[i] and not active[i] and may[i]:
-                new_stick[i] = inside or sigma_t == 0.0
-    changed = False
-    for i in range(m):
-        st = new_stick[i] and new_active[i]
-        ch = (new_active[i] != active[i]) or (new_active[i] and ((st != stick[i])
-                                                                 or (not st and new_slip[i] != slip[i])))
-        was_slip = active[i] and not stick[i]
-        if new_active[i] and st:
-            if was_slip:
-                lam_t[i] = friction * slip[i] * lam_n[i]
-        else:
-            lam_t[i] = 0.0
-        if not new_active[i]:
-            lam_n[i] = 0.0
-        active[i], stick[i], slip[i] = new_active[i], st, new_slip[i]
-        if ch:
-            switches[i] += 1
-            changed = True
-    return changed
-
-
-def _piece(active, stick, slip, friction, m):
-    """:func:`debspring.semismooth._piece`'s rows: (at, partner, friction_of)."""
-    idx = np.flatnonzero(active)
-    if friction > 0.0:
-        ts = idx[stick[idx]]
-    else:
-        ts = idx[:0]
-    at = np.concatenate((idx, m + ts))
-    partner = np.concatenate((m + idx, np.full(len(ts), -1, np.int64)))
-    friction_of = np.zeros(len(at))
-    for j in range(len(idx)):
-        slipping = 1.0 if (not stick[idx[j]] and friction > 0.0) else 0.0
-        friction_of[j] = friction * slip[idx[j]] * slipping
-    return at, partner, friction_of
-
-
-def _piece_rows(where, A_all, D_all, at, partner, friction_of, gh, held, s_held):
-    """One card's part of a piece (:class:`debspring.semismooth._PieceRows`): its rows
-    ``own`` among the piece's, A, D, the normal part of D, and the columns
-    [0 | gh S D^T] (R_k + 1, 2N), the band solve's right-hand sides transposed."""
-    sel = where[at]
-    own = np.flatnonzero(sel >= 0)
-    rk, ndof = len(own), A_all.shape[1]
-    A = np.empty((rk, ndof))
-    D = np.empty((rk, ndof))
-    normal_D = np.empty((rk, ndof))
-    for j in range(rk):
-        row = sel[own[j]]
-        normal = partner[own[j]] >= 0
-        t_row = where[partner[own[j]]] if normal else where[at[own[j]]]
-        fo = friction_of[own[j]]
-        for i in range(ndof):
-            A[j, i] = A_all[row, i]
-            normal_D[j, i] = D_all[row, i] if normal else 0.0
-            D[j, i] = D_all[row, i] + fo * D_all[t_row, i]
-    cols = np.zeros((rk + 1, ndof))
-    for j in range(rk):
-        for i in range(ndof):
-            cols[j + 1, i] = gh * D[j, i]
-    for h in range(held.shape[0]):       # joint_solve._project_columns: S on each column
-        i2 = 2 * held[h]
-        for j in range(1, rk + 1):
-            c0, c1 = cols[j, i2], cols[j, i2 + 1]
-            cols[j, i2] = s_held[h, 0, 0] * c0 + s_held[h, 0, 1] * c1
-            cols[j, i2 + 1] = s_held[h, 1, 0] * c0 + s_held[h, 1, 1] * c1
-    return own, A, D, normal_D, cols
-
-
-def _back_substitute(gbsv, ab, r, cols):
-    """J^-1 [-r | gh S D^T] as (1 + R_k, 2N) rows (the columns of
-    :meth:`debspring.joint_solve._CardRows.back_substitute`); ok False where the LU fails."""
-    n = ab.shape[1]
-    lu = ab.T.copy()
-    b = cols.copy()
-    for i in range(n):
-        b[0, i] = -r[i]
-    ints = np.array([n, HALF_BANDWIDTH, HALF_BANDWIDTH, b.shape[0], STORAGE_ROWS, n, 0], np.int32)
-    pivots = np.empty(n, np.int32)
-    gbsv(ints[0:].ctypes.data, ints[1:].ctypes.data, ints[2:].ctypes.data,
-         ints[3:].ctypes.data, lu.ctypes.data, ints[4:].ctypes.data, pivots.ctypes.data,
-         b.ctypes.data, ints[5:].ctypes.data, ints[6:].ctypes.data)
-    return b, ints[6] == 0 and np.isfinite(b).all()
 
 
 def _card(k, cards, beam):
@@ -236,7 +48,7 @@ def _rates(xs, A_alls, wheres, c):
     g = -c.copy()
     for k in range(len(A_alls)):
         own_all = np.flatnonzero(wheres[k] >= 0)
-        ax = _mv(A_alls[k], xs[k])
+        ax = dense_kernels._mv(A_alls[k], xs[k])
         for j in range(len(own_all)):
             g[own_all[j]] += ax[j]
     return g
@@ -253,7 +65,7 @@ def _linearise(rows, lam, xs, terms, scales, tols, tol_terms, ratio, fs):
     done = True
     for k in range(n_cards):
         own, A, D, normal_D, cols = rows[k]
-        extra = _mv(D.T, lam[own]).reshape((-1, 2))
+        extra = dense_kernels._mv(D.T, lam[own]).reshape((-1, 2))
         r, f, ab = newton_kernel._evaluate(xs[k].copy(), True, terms[k][0], terms[k][1], extra)
         norm = newton_kernel._norm(r, scales[k])
         if not np.isfinite(norm):
@@ -276,7 +88,7 @@ def _row_residual(rows, at, lam, soft, c, xs):
     v_scale = 0.0
     for k in range(len(rows)):
         own, A = rows[k][0], rows[k][1]
-        ax = _mv(A, xs[k])
+        ax = dense_kernels._mv(A, xs[k])
         for j in range(len(own)):
             rr[own[j]] += ax[j]
         v_scale = max(v_scale, np.abs(xs[k]).max())
@@ -288,8 +100,8 @@ def _forces(rows, lam, normals, tangentials):
     and tangential parts, into ``normals`` and ``tangentials``."""
     for k in range(len(rows)):
         own, A, D, normal_D, cols = rows[k]
-        full = _mv(D.T, lam[own]).reshape((-1, 2))
-        normals[k] = _mv(normal_D.T, lam[own]).reshape((-1, 2))
+        full = dense_kernels._mv(D.T, lam[own]).reshape((-1, 2))
+        normals[k] = dense_kernels._mv(normal_D.T, lam[own]).reshape((-1, 2))
         tangentials[k] = full - normals[k]
 
 
@@ -302,15 +114,15 @@ def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
     subs = [np.zeros((0, 0)) for _ in range(len(rows))]
     for k in range(len(rows)):
         own, A, D, normal_D, cols = rows[k]
-        s, ok = _back_substitute(gbsv, lins_ab[k], lins_r[k], cols)
+        s, ok = dense_kernels._back_substitute(gbsv, lins_ab[k], lins_r[k], cols)
         if not ok:
             return False, rhs, rhs
         subs[k] = s
-        hk = _mm(A, s[1:].T)
+        hk = dense_kernels._mm(A, s[1:].T)
         for a in range(len(own)):
             for b in range(len(own)):
                 H[own[a], own[b]] += hk[a, b]
-        a0 = _mv(A, s[0])
+        a0 = dense_kernels._mv(A, s[0])
         for a in range(len(own)):
             rhs[own[a]] -= a0[a]
     diag = np.empty(n_rows)
@@ -323,7 +135,7 @@ def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
     dlam = np.linalg.solve(H, rhs) if n_rows else rhs
     for k in range(len(rows)):
         s = subs[k]
-        xs[k] = xs[k] + s[0] + _mv(s[1:].T, dlam[rows[k][0]])      # a row of (K, 2N)
+        xs[k] = xs[k] + s[0] + dense_kernels._mv(s[1:].T, dlam[rows[k][0]])   # a row of (K, 2N)
     return True, dlam, diag
 
 
@@ -351,7 +163,7 @@ def _stiffness(at, m, diag, rho):
         if at[j] < m:
             inv[q] = 1.0 / max(diag[j], 1e-300)
             q += 1
-    rho[:] = _pairwise_sum(inv) / count
+    rho[:] = dense_kernels._pairwise_sum(inv) / count
     q = 0
     for j in range(len(at)):
         if at[j] < m:
@@ -377,17 +189,19 @@ def _iterate(gbsv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, 
     terms = [_card(k, cards, beam) for k in range(n_cards)]
     A_alls = [A_cat[offsets[k]:offsets[k + 1]] for k in range(n_cards)]
     D_alls = [D_cat[offsets[k]:offsets[k + 1]] for k in range(n_cards)]
-    at, partner, friction_of = _piece(active, stick, slip, friction, m)
-    rows = [_piece_rows(wheres[k], A_alls[k], D_alls[k], at, partner, friction_of,
-                        terms[k][1][19], terms[k][1][20], terms[k][1][21]) for k in range(n_cards)]
+    at, partner, friction_of = active_set_kernel._piece(active, stick, slip, friction, m)
+    rows = [active_set_kernel._piece_rows(wheres[k], A_alls[k], D_alls[k], at, partner,
+                                          friction_of, terms[k][1][19], terms[k][1][20],
+                                          terms[k][1][21]) for k in range(n_cards)]
     for it in range(max_iterations + 1):
-        moved = _decide(_rates(xs, A_alls, wheres, c), soft, rho, have_rho, friction, pinned,
-                        active, stick, slip, lam_n, lam_t, switches, max_switches,
-                        cone_tolerance)
+        moved = active_set_kernel._decide(_rates(xs, A_alls, wheres, c), soft, rho, have_rho,
+                                          friction, pinned, active, stick, slip, lam_n, lam_t,
+                                          switches, max_switches, cone_tolerance)
         if it == 0 or moved:
-            at, partner, friction_of = _piece(active, stick, slip, friction, m)
-            rows = [_piece_rows(wheres[k], A_alls[k], D_alls[k], at, partner, friction_of,
-                                terms[k][1][19], terms[k][1][20], terms[k][1][21])
+            at, partner, friction_of = active_set_kernel._piece(active, stick, slip, friction, m)
+            rows = [active_set_kernel._piece_rows(wheres[k], A_alls[k], D_alls[k], at,
+                                                  partner, friction_of, terms[k][1][19],
+                                                  terms[k][1][20], terms[k][1][21])
                     for k in range(n_cards)]
         lam = np.empty(len(at))
         for j in range(len(at)):
@@ -425,14 +239,6 @@ ENABLED = True
 
 if newton_kernel._COMPILED:
     _nb = kernels.numba
-    _block_sum = _nb.njit(cache=True)(_block_sum)
-    _pairwise_sum = _nb.njit(cache=True)(_pairwise_sum)
-    _mv = _nb.njit(cache=True)(_mv)
-    _mm = _nb.njit(cache=True)(_mm)
-    _decide = _nb.njit(cache=True)(_decide)
-    _piece = _nb.njit(cache=True)(_piece)
-    _piece_rows = _nb.njit(cache=True)(_piece_rows)
-    _back_substitute = _nb.njit(cache=True)(_back_substitute)
     _card = _nb.njit(cache=True)(_card)
     _rates = _nb.njit(cache=True)(_rates)
     _linearise = _nb.njit(cache=True)(_linearise)

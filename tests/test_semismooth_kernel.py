@@ -5,7 +5,7 @@ counts and active sets, and the same iterates to the round-off of the BLAS build
 import numpy as np
 import pytest
 
-from debspring import newton_kernel, semismooth, semismooth_kernel
+from debspring import dense_kernels, newton_kernel, semismooth, semismooth_kernel
 from debspring.scene import load_scene
 from debspring.spring import card_spring, semismooth_contact
 
@@ -86,7 +86,7 @@ def test_pairwise_sum_is_numpys():
     rng = np.random.default_rng(1)
     for n in list(range(0, 140)) + [255, 256, 257, 1000, 4099]:
         a = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 6, n)
-        assert semismooth_kernel._pairwise_sum(a) == (np.add.reduce(a) if n else 0.0)
+        assert dense_kernels._pairwise_sum(a) == (np.add.reduce(a) if n else 0.0)
 
 
 def test_it_leaves_a_card_without_compiled_terms_to_python():
