@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers,solves] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
