@@ -47,6 +47,42 @@ GRAVITY, DRAG, DAMPING, CONSTANT, FRICTION, HAND = 0, 1, 2, 3, 4, 5
 _NO_EXTRA = np.zeros((0, 2))
 
 
+def _friction(v, midpoint, nodal, blocks_in, term, tdv):
+    """:meth:`debspring.friction.CoulombFriction.evaluate` into ``term`` (N, 2), N, and
+    ``tdv`` (N, 2, 2), N s/m: -c (I - n n^T)(v1 - v_s), v1 = 2 v - v0 for the midpoint,
+    the arrays of :func:`_external`'s term."""
+    for i in range(v.shape[0]):
+        w0, w1 = v[i, 0], v[i, 1]
+        if midpoint:
+            w0, w1 = 2.0 * w0 - nodal[i, 0, 2], 2.0 * w1 - nodal[i, 1, 2]
+        w0, w1 = w0 - nodal[i, 0, 1], w1 - nodal[i, 1, 1]
+        for a in range(2):
+            vt = blocks_in[i, a, 0] * w0 + blocks_in[i, a, 1] * w1
+            term[i, a] = -nodal[i, 0, 0] * vt
+            for b in range(2):
+                tdv[i, a, b] = blocks_in[i, a, 2 + b]
+
+
+def _hand(hand, q, v, term, tdv, dq):
+    """:meth:`debspring.hand.PDHand.evaluate` into ``term`` (N), ``tdv`` (N s/m) and
+    ``dq`` (N/m): the ramped PD push s F a on the bottom node (:func:`_external`'s
+    ``hand`` parameters)."""
+    node = int(hand[0])
+    d = (hand[1] - q[node, 0]) * hand[3] + (hand[2] - q[node, 1]) * hand[4]
+    d_rate = -(v[node, 0] * hand[3] + v[node, 1] * hand[4])
+    push = hand[6] + hand[7] * (d - hand[5]) + hand[8] * d_rate
+    s = hand[9]
+    term[:, :] = 0.0
+    tdv[:, :, :] = 0.0
+    dq[:, :, :] = 0.0
+    for a in range(2):
+        term[node, a] = s * push * hand[3 + a]
+        for b in range(2):
+            aa = hand[3 + a] * hand[3 + b]
+            dq[node, a, b] = -s * hand[7] * aa
+            tdv[node, a, b] = -s * hand[8] * aa
+
+
 def _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force, dq, dv):
     """Sum the external forces ``codes`` (K,) at positions q and velocities v (N, 2), m
     and m/s, into ``force`` (N, 2), N, and their Jacobians into ``dq`` (N, 2, 2), N/m, and
@@ -88,36 +124,10 @@ def _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force, dq, d
             for i in range(n):
                 for a in range(2):
                     term[i, a] = nodal[k, i, a, 0]
-        elif code == FRICTION:       # friction.CoulombFriction.evaluate
-            for i in range(n):
-                w0, w1 = v[i, 0], v[i, 1]
-                if scalars[k, 0] != 0.0:
-                    w0, w1 = 2.0 * w0 - nodal[k, i, 0, 2], 2.0 * w1 - nodal[k, i, 1, 2]
-                w0, w1 = w0 - nodal[k, i, 0, 1], w1 - nodal[k, i, 1, 1]
-                for a in range(2):
-                    vt = blocks_in[k, i, a, 0] * w0 + blocks_in[k, i, a, 1] * w1
-                    term[i, a] = -nodal[k, i, 0, 0] * vt
-                    for b in range(2):
-                        tdv[i, a, b] = blocks_in[k, i, a, 2 + b]
-        else:                        # hand.PDHand.evaluate
-            node = int(hand[0])
-            d = (hand[1] - q[node, 0]) * hand[3] + (hand[2] - q[node, 1]) * hand[4]
-            d_rate = -(v[node, 0] * hand[3] + v[node, 1] * hand[4])
-            push = hand[6] + hand[7] * (d - hand[5]) + hand[8] * d_rate
-            s = hand[9]
-            term[:, :] = 0.0
-            tdv[:, :, :] = 0.0
-            for a in range(2):
-                term[node, a] = s * push * hand[3 + a]
-            for i in range(n):
-                for a in range(2):
-                    for b in range(2):
-                        dq[i, a, b] = 0.0
-            for a in range(2):
-                for b in range(2):
-                    aa = hand[3 + a] * hand[3 + b]
-                    dq[node, a, b] = -s * hand[7] * aa
-                    tdv[node, a, b] = -s * hand[8] * aa
+        elif code == FRICTION:
+            _friction(v, scalars[k, 0] != 0.0, nodal[k], blocks_in[k], term, tdv)
+        else:
+            _hand(hand, q, v, term, tdv, dq)
             has_dq = True
         for i in range(n):
             for a in range(2):
@@ -271,6 +281,8 @@ if _COMPILED:
     from numba.extending import get_cython_function_address
 
     _nb = kernels.numba
+    _friction = _nb.njit(cache=True)(_friction)
+    _hand = _nb.njit(cache=True)(_hand)
     _external = _nb.njit(cache=True)(_external)
     _evaluate = _nb.njit(cache=True)(_evaluate)
     _band_solve = _nb.njit(cache=True)(_band_solve)
