@@ -52,10 +52,11 @@ class Constraints:
         self._identity = np.eye(d).ravel()
 
     def copy(self) -> "Constraints":
-        """An independent copy."""
-        c = Constraints(self.n_nodes, self.dim)
-        c.projector[:] = self.projector
-        c.velocity[:] = self.velocity
+        """An independent copy (of a valid set: no checks, no identity to fill first)."""
+        c = Constraints.__new__(Constraints)
+        c.n_nodes, c.dim, c._identity = self.n_nodes, self.dim, self._identity
+        c.projector = self.projector.copy()
+        c.velocity = self.velocity.copy()
         c.coulomb_nodes = self.coulomb_nodes.copy()
         c.coulomb_blocks = self.coulomb_blocks.copy()
         return c

@@ -122,7 +122,8 @@ class ContactSet(ActiveSetRules):
         return self.states[key]
 
     def any_active(self, keys=None) -> bool:
-        return any(s.active.any() for k, s in self.states.items() if keys is None or k in keys)
+        # mode is FREE (0) where a node is free: its any() is the active mask's
+        return any(s.mode.any() for k, s in self.states.items() if keys is None or k in keys)
 
     def drop(self, keys) -> None:
         """Forget the contacts with obstacles no longer present."""
@@ -153,7 +154,7 @@ class ContactSet(ActiveSetRules):
         sticking node)."""
         nodes, dirs, vals, kinds = [], [], [], []
         for st in self.states.values():
-            act = np.flatnonzero(st.active)
+            act = np.flatnonzero(st.mode)        # FREE is 0: the active nodes
             if not act.size:
                 continue
             n = st.normal[act]
@@ -230,7 +231,7 @@ class ContactSet(ActiveSetRules):
         out = {}
         for key, st in self.states.items():
             obs = obstacles.get(key)
-            if obs is None or obs.friction <= 0.0 or not st.active.any():
+            if obs is None or obs.friction <= 0.0 or not st.mode.any():
                 continue
             if obs.stick_slip:
                 # sliding nodes: mu R_n along their slip direction (sticking ones are rows;
@@ -254,8 +255,7 @@ class ContactSet(ActiveSetRules):
         """The reaction (N, 2) of the trial step shared among the active contacts of each
         node: per obstacle key the normal and tangential components (N,) along n and t."""
         out = {k: (np.zeros(self.n_nodes), np.zeros(self.n_nodes)) for k in self.states}
-        active = {k: st.active for k, st in self.states.items()}
-        active = {k: act for k, act in active.items() if act.any()}
+        active = {k: st.active for k, st in self.states.items() if st.mode.any()}
         if not active:              # a card in the air: nothing to share
             return out
         count = np.zeros(self.n_nodes)

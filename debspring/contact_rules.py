@@ -74,7 +74,9 @@ class ActiveSetRules:
         v_mean = v1 if v_mean is None else v_mean
         joined = left = 0
         counts = [0, 0, 0.0]         # stuck, slipped, largest friction change
-        parts = self.split_reaction(reaction)
+        # a _leave reads them, only for an obstacle that holds nodes at the start: a card
+        # with none (in the air) skips the split
+        parts = self.split_reaction(reaction) if self.any_active() else {}
         if not hasattr(self, "_joined"):
             self.begin_step()
         for key, obs in obstacles.items():

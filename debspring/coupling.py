@@ -129,8 +129,13 @@ class CardContacts:
 
     def involving(self, cards) -> NDArray[np.bool_]:
         """Contacts whose both cards are in ``cards``."""
-        c = np.asarray(sorted(cards))
-        return np.isin(self.a, c) & np.isin(self.b, c)
+        c = np.fromiter(cards, np.int64)
+        if not len(self) or not len(c):
+            return np.zeros(len(self), bool)
+        # a table by deck index: np.isin sorts both sides, twice a call
+        inside = np.zeros(max(int(self.a.max()), int(self.b.max()), int(c.max())) + 1, bool)
+        inside[c] = True
+        return inside[self.a] & inside[self.b]
 
 
 #: The fields of CardContacts, in order (dataclasses.fields costs more than a take).
@@ -185,7 +190,7 @@ def refresh(contacts: CardContacts, positions: dict[int, Array],
     None keeps every side."""
     if not len(contacts):
         return contacts
-    out = contacts.take(np.arange(len(contacts)))
+    out = CardContacts.concat([contacts])       # a copy
     for a, b in set(zip(out.a.tolist(), out.b.tolist())):
         m = np.flatnonzero((out.a == a) & (out.b == b))
         pts = positions[a][out.node[m]]

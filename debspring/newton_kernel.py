@@ -29,6 +29,7 @@ or they keep the old code (a fresh install or checkout has no such entries).
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 from numpy.typing import NDArray
@@ -296,15 +297,23 @@ if _COMPILED:
         get_cython_function_address("scipy.linalg.cython_lapack", "dgbsv"))
 
 
+@functools.cache
+def _force_kinds() -> tuple:
+    """The force classes :func:`external_terms` knows beyond this module's imports,
+    imported at its first call (they import this module's neighbours) and kept: an import
+    statement in the call cost a third of it."""
+    from .friction import CoulombFriction, SlipFriction
+    from .hand import PDHand
+    from .spring.world import QuadraticDrag     # the scene's drag, a node-local force
+    return CoulombFriction, SlipFriction, PDHand, QuadraticDrag
+
+
 def external_terms(system, t: float) -> tuple | None:
     """The external forces of ``system`` at time ``t`` (s) as the compiled residual takes
     them (:func:`_external`'s codes, scalars, nodal and block arrays, hand), or None where
     one is a force it does not evaluate. The forces that depend on time alone (a point
     force, the hand's ramp) are taken at ``t``, the time of the step's forces."""
-    from .friction import CoulombFriction, SlipFriction
-    from .hand import PDHand
-    from .spring.world import QuadraticDrag     # the scene's drag, a node-local force
-
+    CoulombFriction, SlipFriction, PDHand, QuadraticDrag = _force_kinds()
     forces = system.forces
     n = system.beam.n_nodes
     k_all = len(forces)
@@ -355,8 +364,7 @@ def bind(kernel: step_kernel.CardForces, problem):
     ext = external_terms(problem.system, problem.stencil.t_eval) if available() else None
     if ext is None:
         return kernel.bind(problem)
-    args = tuple(step_kernel._writable(a) if isinstance(a, np.ndarray) and a.dtype == float
-                 else a for a in kernel.arguments(problem))
+    args = kernel.arguments(problem)     # its float arrays writable and C-ordered already
     problem._kernel_terms = (ext, args)
     writable = step_kernel._writable
 

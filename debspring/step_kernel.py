@@ -248,8 +248,8 @@ class CardForces:
         self.ub0 = _EMPTY_ENERGIES
         if mode == DISCRETE_GRADIENT:
             rest, lv, EA, EI, natural, _ = self.constants
-            self.ub0 = kernels.bend(self.q0[1:] - self.q0[:-1], lv, EI, natural,
-                                    beam.curvature_measure, False)[0]
+            self.ub0 = _writable(kernels.bend(self.q0[1:] - self.q0[:-1], lv, EI, natural,
+                                              beam.curvature_measure, False)[0])
         self.beta_axial, self.beta_bend = float(beta_axial), float(beta_bend)
 
     def with_dashpots(self, beta_axial: float, beta_bend: float) -> "CardForces":
@@ -312,7 +312,7 @@ class CardForces:
         return (self.mode, self.q0, _writable(st.q_end_base), beta_end_h, rest, lv, EA, EI,
                 natural, measure, self.ub0, bea, bei, scale, c, beta_h, theta, masses, v_hat,
                 gh, problem.held, s_held, problem.coulomb, c_blocks, v_pred,
-                st.q_base, st.v_base)
+                _writable(st.q_base), _writable(st.v_base))
 
 
 _EMPTY_AB = np.zeros((STORAGE_ROWS, 0))

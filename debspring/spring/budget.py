@@ -174,10 +174,12 @@ class Books:
         The obstacles stand still: their normal reactions only take energy, but for what
         pushing a node out of a penetration gives back (measured below 2e-6 J a step on the
         default scene)."""
-        parts = trial.contacts.split_reaction(reaction)
         held = np.zeros(len(v), bool)
         node_normal = np.zeros(len(v))
         normal = friction = 0.0
+        if not trial.contacts.any_active():      # a card in the air: nothing to split
+            return normal, friction, held, node_normal
+        parts = trial.contacts.split_reaction(reaction)
         for key, st in trial.contacts.states.items():
             act = st.active
             if not act.any():        # no work, no node held

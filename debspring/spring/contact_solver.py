@@ -20,6 +20,7 @@ from .. import coupling
 from ..contact import ContactSet, impact_reset
 from ..errors import ConvergenceError
 from ..system import State, System
+from . import free_flight
 from .budget import Scheme
 from .deck import FLIGHT, HELD, CardState, Deck, Trial, components, touching
 from .energy_guard import EnergyGuard
@@ -140,6 +141,10 @@ class MassModificationContact:
         of every pass that another follows; ``closing`` (s): the whole step of which this
         is a sub-step, over which a card-card contact's start depth closes
         (:func:`debspring.card_impact.closing_share`)."""
+        if free_flight.applies(moving, links, fixed):
+            out = free_flight.step(self, moving[0], dt, links)
+            if out is not None:
+                return out
         return _Passes(self, moving, dt, links, fixed, may_halve, watch, closing).solve()
 
 

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from .. import coupling
 from ..contact_rows import _relative, make_rows
 from ..semismooth import semismooth_solve
+from . import free_flight
 from .contact_solver import (CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, Watch, _Passes,
                              box_pairs)
 from .deck import CardState, touching
@@ -40,6 +41,10 @@ class SemismoothContact(MassModificationContact):
              fixed: dict[int, Array], may_halve: bool = True, watch: Watch | None = None,
              closing: float | None = None) -> StepOutcome:
         """One step of the moving cards (the arguments of :meth:`MassModificationContact.step`)."""
+        if free_flight.applies(moving, links, fixed):
+            out = free_flight.step(self, moving[0], dt, links)
+            if out is not None:
+                return out
         return _SemismoothPasses(self, moving, dt, links, fixed, may_halve, watch, closing).solve()
 
 

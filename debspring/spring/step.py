@@ -102,7 +102,11 @@ class ClusterStep:
             q0 = {**fixed, **{c.index: c.state.positions for c in moving}}
             links = self.deck.links
             if len(links):
-                links = links.take(links.involving(idx | set(fixed)) & touching(links, idx))
+                # the pile's contacts, most of them of other cards: the members' first
+                mine = touching(links, idx)
+                if mine.any():
+                    mine &= links.involving(idx | set(fixed))
+                links = links.take(mine)
             links = coupling.refresh(links, q0, self.h_c)
             start_depth = coupling.depth(links, q0, self.h_c)
             last = depth >= MAX_HALVINGS
@@ -252,5 +256,8 @@ class ClusterStep:
             c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
         # this cluster's contacts replace its old ones; the other clusters' stay
         links = self.deck.links
-        kept = links.take(~touching(links, members)) if len(links) else links
+        mine = touching(links, members)
+        if not len(out.links) and not mine.any():
+            return          # a card in the air: the pile's contacts stay as they are
+        kept = links.take(~mine) if len(links) else links
         self.deck.links = kept.join(out.links)
