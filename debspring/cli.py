@@ -77,6 +77,10 @@ def spring(args: argparse.Namespace) -> int:
     except SpringError as exc:
         print(f"debspring: run failed: {exc}; partial output kept in {args.out}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:           # outside the run's steps: setting up, writing, rendering
+        print(f"debspring: interrupted outside the simulation's steps (setting up or writing "
+              f"the output); what was written is in {args.out}", file=sys.stderr)
+        return 130
     finally:
         _restore(previous)
     choice = result.extras.get("resolution")
@@ -92,8 +96,10 @@ def spring(args: argparse.Namespace) -> int:
 
 
 def _terminate_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so the run stops the same way;
-    returns the handler it replaced (None off the main thread)."""
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so the command stops the same way
+    while it sets up or writes (the run itself notes both signals and stops where a step
+    ends: :mod:`debspring.spring.stops`); returns the handler it replaced (None off the
+    main thread)."""
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():

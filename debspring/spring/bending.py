@@ -64,6 +64,9 @@ class Bending:
     def __init__(self, world: World, scheme: Scheme, books: Books, stats: dict) -> None:
         self.world, self.scheme, self.books, self.stats = world, scheme, books, stats
         self.partial: tuple[Array, Array] = (np.zeros(0), np.zeros(0))
+        #: called after each step of the hand (the run's Stops.check: a stop asked for by a
+        #: signal raises KeyboardInterrupt there, with the step kept in ``partial``)
+        self.check = lambda: None
 
     def bend(self, kp: float, kd: float, duration: float | None = None,
              stop_when_settled: bool = True, require_target: bool = True) -> Bend:
@@ -93,6 +96,7 @@ class Bending:
             times.append(state.t)
             dist.append(hand.distance(state.positions))
             self.partial = (np.array(times), np.array(dist))
+            self.check()
             near = not require_target or abs(dist[-1] - w.target) <= h.target_tolerance * w.target
             ok = state.t >= settle_start and near and self.in_equilibrium(system, state, cons)
             if ok and settle is None:

@@ -33,6 +33,7 @@ from .scheduler import Scheduler
 from .semismooth_contact import SemismoothContact
 from .sleeping import Sleeping
 from .step import ClusterStep
+from .stops import Stops
 from .world import World
 
 #: Contact solvers by the name of ``model.contact``.
@@ -78,12 +79,18 @@ class CardSpring:
 
     def run(self) -> SpringResult:
         """Run the scene; raises :class:`SpringError` (with the partial result) on failure
-        and :class:`Interrupted` on Ctrl-C or SIGTERM."""
+        and :class:`Interrupted` on Ctrl-C or SIGTERM, taken where a step ends
+        (:mod:`.stops`)."""
+        with Stops() as stops:
+            return self._run(stops)
+
+    def _run(self, stops: Stops) -> SpringResult:
         wall0 = time.perf_counter()
         self.world.check()
         deck = Deck([])
         self.stats = deck.stats
         bending = Bending(self.world, self.flying, self.books, deck.stats)
+        bending.check = stops.check
         empty = PhaseOne(np.zeros(0), np.zeros(0), None, float("nan"), self.world.target,
                          self.world.feed_forward)
         try:
@@ -96,7 +103,7 @@ class CardSpring:
                                                                  f"interrupted in {self.phase} at t = {t:.4g} s",
                                                                  self.phase)) from None
         frozen = self._deal(deck, shape, budget)
-        result = self._flight(deck, frozen, phase_one, wall0)
+        result = self._flight(deck, frozen, phase_one, wall0, stops)
         result.wall_time = time.perf_counter() - wall0
         return result
 
@@ -139,7 +146,8 @@ class CardSpring:
         stepper = ClusterStep(w, deck, self.books, sleeping, solver)
         return Scheduler(w, deck, sleeping, stepper), Events(w, deck, sleeping)
 
-    def _flight(self, deck: Deck, frozen, phase_one: PhaseOne, wall0: float) -> SpringResult:
+    def _flight(self, deck: Deck, frozen, phase_one: PhaseOne, wall0: float,
+                stops: Stops) -> SpringResult:
         """Phases II and III of the deck: the main loop."""
         sc = self.scene
         scheduler, events = self.engine(deck, frozen)
@@ -159,6 +167,7 @@ class CardSpring:
                 scheduler.advance(scheduler.dt())
                 events.update(deck.time)
                 recorder.record()
+                stops.check()                 # a stop asked for, with the step recorded
                 if self.step_callback is not None:
                     self.step_callback(deck, time.perf_counter() - tic)
                 if bar is not None:
