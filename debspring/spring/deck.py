@@ -138,7 +138,9 @@ def card_boxes(cards: list[CardState]) -> tuple[Array, Array]:
     their positions."""
     if not cards:
         return np.zeros((0, 2)), np.zeros((0, 2))
-    both = np.array([c.box() for c in cards])
+    # one concatenation of the (2, 2) boxes: np.array of the list takes twice as long, and
+    # the records, the clusters and the sleep rules ask for the deck's boxes each step
+    both = np.concatenate([c.box() for c in cards]).reshape(-1, 2, 2)
     return both[:, 0], both[:, 1]
 
 

@@ -117,13 +117,15 @@ class Sleeping:
         woke: set[int] = set()
         h = self.world.contact_thickness
         cards = self.deck.cards
-        for c in cards:
-            if c.index in movers or c.phase != HELD:
+        # the card behind each mover, in deck order (a deck's every card at every step
+        # cost more than the tests)
+        for i in sorted(movers):
+            k = i + 1
+            if k >= len(cards) or k in movers or cards[k].phase != HELD or \
+                    cards[i].phase not in (RELEASE, FLIGHT):
                 continue
-            o = movers.get(c.index - 1)
-            if o is None or cards[c.index - 1].phase not in (RELEASE, FLIGHT):
-                continue
-            p, reach = o
+            c = cards[k]
+            p, reach = movers[i]
             q = c.state.positions
             if boxes_meet(p, q, reach) and min(gap(p, q, h), gap(q, p, h)) < reach - h:
                 c.awake = True
