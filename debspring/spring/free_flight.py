@@ -14,6 +14,8 @@ passes' bookkeeping cost more than the card's Newton solve.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -21,6 +23,9 @@ from .. import coupling
 from ..errors import ConvergenceError
 from ..system import State
 from .deck import CardState, Trial
+
+if TYPE_CHECKING:        # the solvers import this module
+    from .contact_solver import MassModificationContact, StepOutcome
 
 Array = NDArray[np.float64]
 
@@ -36,7 +41,8 @@ def applies(moving: list[CardState], links: coupling.CardContacts, fixed: dict) 
         not moving[0].contacts.any_active()
 
 
-def step(solver, card: CardState, dt: float, links: coupling.CardContacts):
+def step(solver: MassModificationContact, card: CardState, dt: float,
+         links: coupling.CardContacts) -> StepOutcome | None:
     """The step of ``card`` by ``dt`` (s) for the contact solver ``solver`` (a
     :class:`~debspring.spring.contact_solver.MassModificationContact`): its
     :class:`~debspring.spring.contact_solver.StepOutcome`, or None where a node of the

@@ -85,6 +85,7 @@ class CardSpring:
             return self._run(stops)
 
     def _run(self, stops: Stops) -> SpringResult:
+        """:meth:`run` with the signals noted by ``stops``."""
         wall0 = time.perf_counter()
         self.world.check()
         deck = Deck([])

@@ -117,8 +117,8 @@ class Sleeping:
         woke: set[int] = set()
         h = self.world.contact_thickness
         cards = self.deck.cards
-        # the card behind each mover, in deck order (a deck's every card at every step
-        # cost more than the tests)
+        # only the card behind each mover can be woken: those, in deck order, not every
+        # card of the deck at every step
         for i in sorted(movers):
             k = i + 1
             if k >= len(cards) or k in movers or cards[k].phase != HELD or \
