@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers,solves] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers,solves,lane] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -24,7 +24,7 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "spread", "step", "contacts",
-            "solvers", "solves")
+            "solvers", "solves", "lane")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -113,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         from . import solve_cost
         rows = solve_cost.report(out, "quick" if args.quick else "default").get("rows", [])
         failed |= not all(r[-1] for r in rows)
+    if "lane" in args.only:
+        # a lone card's step in the air: the free-flight lane against the contact passes
+        from . import free_flight
+        failed |= not free_flight.report(out, "quick" if args.quick else "default")["agree"]
     rep.finish()
     return 1 if failed else 0
 

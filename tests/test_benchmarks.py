@@ -268,6 +268,23 @@ def test_solve_cost_takes_every_solve_of_a_scene_both_ways(tmp_path):
     assert (tmp_path / "solve_cost.csv").read_text().count("\n") == 3
 
 
+def test_free_flight_benchmark_takes_each_lone_step_both_ways(tmp_path):
+    """benchmarks.free_flight on the quick scene: the lane's steps seen, each timed both
+    ways, the two agreeing to the bit; the JSON; the lane and the solvers left as they
+    were."""
+    import json
+    from benchmarks import free_flight
+    figures = free_flight.report(tmp_path, "quick")
+    assert figures["agree"] and figures["steps"] > 100
+    assert 0 <= figures["handed_back"] < figures["steps"]
+    assert figures["lane_total_s"] > 0 and figures["passes_total_s"] > 0
+    assert json.loads((tmp_path / "free_flight.json").read_text())["steps"] == figures["steps"]
+    # the timing left the lane on and the solvers as they were
+    from debspring.spring import free_flight as lane
+    from debspring.spring.semismooth_contact import SemismoothContact
+    assert lane.ENABLED and SemismoothContact.step.__name__ == "step"
+
+
 def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path):
     """benchmarks.contact_solvers on the default scene cut short (0.05 s after the first
     release): a row per solver, both release card 1 at the same ejection within the
