@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from .. import coupling
 from ..system import State
 from .budget import Books
-from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, card_boxes, touching
+from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, card_boxes
 from .world import World, boxes_meet, gap, near
 
 Array = NDArray[np.float64]
@@ -140,8 +140,11 @@ class Sleeping:
         woke: set[int] = set()
         if not len(links):
             return woke
+        # the cards the contacts name, once: a test of every card of the deck against
+        # every contact cost more than the rule, after every cluster's step
+        named = set(links.a.tolist()).union(links.b.tolist())
         for c in self.deck.cards:
-            if c.phase != REST or not touching(links, [c.index]).any():
+            if c.phase != REST or c.index not in named:
                 continue
             weight = self.carried_weight(c)
             f = coupling.card_forces(links, self.world.scene.deck.card_friction, c.index, n,
