@@ -62,6 +62,13 @@ class ContactSolver(Protocol):
              watch: Watch | None = None, closing: float | None = None) -> StepOutcome: ...
 
 
+def reset_energy(masses: Array, v_reset: Array, starts: Array) -> float:
+    """The kinetic energy change (J) of the card-card plastic reset that took a card's
+    start velocities ``starts`` (N, 2), m/s, to ``v_reset`` (masses (N,), kg)."""
+    return 0.5 * float(np.einsum("n,na,na->", masses, v_reset, v_reset)
+                       - np.einsum("n,na,na->", masses, starts, starts))
+
+
 def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
               fixed=()) -> list[tuple[int, int]]:
     """Ordered pairs (a, b) of moving cards, and of a moving card with a ``fixed`` card,
@@ -336,9 +343,7 @@ class _Passes:
         # the updated ones
         tr = Trial(s1, self.used[k], self.steps[k].reaction, self.v_reset[k], de_n, friction, ff,
                    extra, resolved, impulse, scheme, next_contacts=self.sets[k])
-        m = self.masses
-        tr.card_reset = 0.5 * float(np.einsum("n,na,na->", m, self.v_reset[k], self.v_reset[k])
-                                    - np.einsum("n,na,na->", m, self.starts[k], self.starts[k]))
+        tr.card_reset = reset_energy(self.masses, self.v_reset[k], self.starts[k])
         return tr
 
     def _impact_on_fixed(self, links: coupling.CardContacts, kicks: Array, dirty) -> None:

@@ -48,7 +48,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     :class:`~debspring.spring.contact_solver.StepOutcome`, or None where a node of the
     trial may reach an obstacle (the passes then take the step). Raises ConvergenceError
     (the step is halved) where the Newton solve fails, as the passes do."""
-    from .contact_solver import StepOutcome
+    from .contact_solver import StepOutcome, reset_energy
     stats = solver.deck.stats
     obs = solver.obstacles.for_card(card)
     contacts = card.contacts.copy()
@@ -78,8 +78,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     impulse = masses[:, None] * (starts - v0) / dt
     trial = Trial(s1, used, end.reaction, v_reset, 0.0, {}, {}, (zero, zero), True, impulse,
                   scheme, next_contacts=contacts)
-    trial.card_reset = 0.5 * float(np.einsum("n,na,na->", masses, v_reset, v_reset)
-                                   - np.einsum("n,na,na->", masses, starts, starts))
+    trial.card_reset = reset_energy(masses, v_reset, starts)
     return StepOutcome({card.index: trial}, {card.index: system}, links, {})
 
 
