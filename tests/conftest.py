@@ -4,6 +4,24 @@ from __future__ import annotations
 
 import pytest
 
+#: Fixtures that hold the quick report's runs (1.5-2 minutes).
+_REPORT_FIXTURES = {"_quick_report_run", "quick_report", "default_scene_study"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist's ``--dist loadgroup`` (README's test command): the tests that ask
+    for the quick report run on one worker, so that it is built once, not once a worker;
+    every other test file runs on one worker, so that its module fixtures (a plate scene,
+    a suit of 13 cards) are made once. The report's tests come first: the longest group
+    starts while the other worker takes the rest."""
+    for item in items:
+        if _REPORT_FIXTURES & set(getattr(item, "fixturenames", ())):
+            group = "quick_report"
+        else:
+            group = item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=lambda item: item.get_closest_marker("xdist_group").args[0] != "quick_report")
+
 
 @pytest.fixture(scope="session")
 def _quick_report_run(tmp_path_factory):
