@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers,solves,lane] [--out DIR]
+"""``python -m benchmarks [--quick] [--only scaling,dense,pyelastica,scenes,plate,deck,spread,step,contacts,solvers,solves,lane,split] [--out DIR]
 [--deck-timeout S]``
 
 Prints the benchmark table and writes CSV files, charts and the machine description to
@@ -24,7 +24,7 @@ import argparse  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 SECTIONS = ("scaling", "dense", "pyelastica", "scenes", "plate", "deck", "spread", "step", "contacts",
-            "solvers", "solves", "lane")
+            "solvers", "solves", "lane", "split")
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -117,6 +117,13 @@ def main(argv: list[str] | None = None) -> int:
         # a lone card's step in the air: the free-flight lane against the contact passes
         from . import free_flight
         failed |= not free_flight.report(out, "quick" if args.quick else "default")["agree"]
+    if "split" in args.only:
+        # where the default scene's wall time goes: loading, kernels, the Python around them;
+        # in a fresh process, so that the loading is that of a first run
+        import subprocess
+        scene = "quick" if args.quick else "default"
+        failed |= subprocess.run([sys.executable, "-m", "benchmarks.time_split", "--scene", scene,
+                                  "--out", str(out)]).returncode != 0
     rep.finish()
     return 1 if failed else 0
 

@@ -285,6 +285,36 @@ def test_free_flight_benchmark_takes_each_lone_step_both_ways(tmp_path):
     assert lane.ENABLED and SemismoothContact.step.__name__ == "step"
 
 
+def test_time_split_accounts_for_the_wall_time_and_leaves_the_physics_alone(tmp_path):
+    """benchmarks.time_split on the quick scene: the timed run is the untimed run to the bit
+    (its summary, the wall time apart); its kernels, loading and glue are each positive
+    and inside the wall time, the cluster kinds' times inside theirs; the files; numba's
+    dispatcher and the scene engine put back as they were."""
+    import json
+    from numba.core.registry import CPUDispatcher
+    from benchmarks import time_split
+    from debspring import load_scene
+    from debspring.spring import card_spring
+    from debspring.spring.step import ClusterStep
+    take = ClusterStep.take
+    f = time_split.report(tmp_path, "quick")
+    plain = card_spring(load_scene("quick").replace(output={"render": False, "progress": False}))
+    strip = lambda s: {k: v for k, v in s.items() if k != "wall_time_s"}
+    assert json.dumps(strip(f["summary"]), sort_keys=True) == \
+        json.dumps(strip(plain.summary()), sort_keys=True)
+    assert f["status"] == "ok" and f["kernel_calls"] > 1000
+    assert 0.0 < f["kernels_s"] < f["wall_s"] and 0.0 < f["glue_s"] < f["wall_s"]
+    assert f["loading_s"] >= 0.0 and f["floor_s"] == f["loading_s"] + f["kernels_s"]
+    assert 0.0 < f["phase_one_s"] + f["cluster_steps_s"] <= f["wall_s"]
+    for r in f["kinds"].values():
+        assert r["steps"] > 0 and 0.0 <= r["kernels_s"] + r["loading_s"] <= r["wall_s"]
+    assert "flight" in f["kinds"]         # the quick scene's card flies alone
+    assert json.loads((tmp_path / "time_split.json").read_text())["kinds"].keys() == f["kinds"].keys()
+    assert (tmp_path / "time_split.png").stat().st_size > 0
+    assert len((tmp_path / "time_split.csv").read_text().splitlines()) == len(f["kinds"]) + 1
+    assert "__call__" not in CPUDispatcher.__dict__ and ClusterStep.take is take
+
+
 def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path):
     """benchmarks.contact_solvers on the default scene cut short (0.05 s after the first
     release): a row per solver, both release card 1 at the same ejection within the
