@@ -24,7 +24,7 @@ import numpy as np
 
 from debspring.scene import load_scene
 from debspring.spring import card_spring, free_flight
-from debspring.spring.contact_solver import MassModificationContact
+from debspring.spring.mass_modification import MassModificationContact
 from debspring.spring.semismooth_contact import SemismoothContact
 
 #: The deck's counters a step of the passes adds to (taken back for the second way).

@@ -81,17 +81,17 @@ def test_what_the_watch_raises_stops_the_passes():
 def test_the_energy_guard_is_built_from_the_step_start(monkeypatch):
     """The guard is built at the first pass that another follows (most steps take one),
     still from the cards' start-of-step states."""
-    from debspring.spring import contact_solver
+    from debspring.spring import passes
     solver, falling, below = _drop()
     q0, v0 = falling.state.positions.copy(), falling.state.velocities.copy()
     built = []
 
-    class Recording(contact_solver.EnergyGuard):
+    class Recording(passes.EnergyGuard):
         def __init__(self, beam, gravity, start):
             built.append({k: (q.copy(), v.copy()) for k, (q, v) in start.items()})
             super().__init__(beam, gravity, start)
 
-    monkeypatch.setattr(contact_solver, "EnergyGuard", Recording)
+    monkeypatch.setattr(passes, "EnergyGuard", Recording)
     solver.step([falling], 1e-3, coupling.CardContacts.empty(), {1: below.state.positions}, True)
     assert len(built) == 1                      # several passes, one guard
     assert set(built[0]) == {0}

@@ -22,7 +22,8 @@ Rooms of the package, one concept each:
 """
 
 from .budget import Books, Scheme
-from .contact_solver import CONTACT_COMPLIANCE, ContactSolver, MassModificationContact
+from .contact_solver import CONTACT_COMPLIANCE, ContactSolver
+from .mass_modification import MassModificationContact
 from .semismooth_contact import SemismoothContact
 from .deck import FLIGHT, HELD, PHASE_NUMBER, RELEASE, REST, CardState, Deck
 from .results import Budget, CardSummary, PhaseOne, SpringError, SpringResult

@@ -2,7 +2,7 @@
 no card-card contact and no node held by an obstacle.
 
 For such a card every stage of the contact solver's passes
-(:class:`debspring.spring.contact_solver._Passes`) is empty: no rows join the mass
+(:class:`debspring.spring.passes.Passes`) is empty: no rows join the mass
 modification, the plastic resets copy the start velocities, no candidate or detection
 pair exists, and the one pass ends resolved unless a node reaches an obstacle. This lane
 takes those stages as what they come to, with the same arithmetic in the same order, and
@@ -25,7 +25,8 @@ from ..system import State
 from .deck import CardState, Trial
 
 if TYPE_CHECKING:        # the solvers import this module
-    from .contact_solver import MassModificationContact, StepOutcome
+    from .contact_solver import StepOutcome
+    from .mass_modification import MassModificationContact
 
 Array = NDArray[np.float64]
 
@@ -44,7 +45,7 @@ def applies(moving: list[CardState], links: coupling.CardContacts, fixed: dict) 
 def step(solver: MassModificationContact, card: CardState, dt: float,
          links: coupling.CardContacts) -> StepOutcome | None:
     """The step of ``card`` by ``dt`` (s) for the contact solver ``solver`` (a
-    :class:`~debspring.spring.contact_solver.MassModificationContact`): its
+    :class:`~debspring.spring.mass_modification.MassModificationContact`): its
     :class:`~debspring.spring.contact_solver.StepOutcome`, or None where a node of the
     trial may reach an obstacle (the passes then take the step). Raises ConvergenceError
     (the step is halved) where the Newton solve fails, as the passes do."""
@@ -83,7 +84,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
 
 
 def _count(stats: dict, sign: int = 1) -> None:
-    """The passes' counters (:meth:`_Passes.solve`): one solve of one card in one pass."""
+    """The passes' counters (:meth:`debspring.spring.passes.Passes.solve`): one solve of one card in one pass."""
     for key in ("solves", "card_solves", "passes", "card_passes"):
         stats[key] = stats.get(key, 0) + sign
 

@@ -23,7 +23,7 @@ from ..scene import Scene, load_scene
 from ..system import State
 from .bending import Bending
 from .budget import Books, make_scheme
-from .contact_solver import MassModificationContact
+from .mass_modification import MassModificationContact
 from .deck import FLIGHT, HELD, PHASE_NUMBER, RELEASE, REST, CardState, Deck
 from .events import Events
 from .obstacles import Obstacles

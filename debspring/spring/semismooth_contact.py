@@ -23,8 +23,9 @@ from .. import coupling
 from ..contact_rows import _relative, make_rows
 from ..semismooth import semismooth_solve
 from . import free_flight
-from .contact_solver import (CONTACT_COMPLIANCE, MassModificationContact, StepOutcome, Watch, _Passes,
-                             box_pairs)
+from .contact_solver import CONTACT_COMPLIANCE, StepOutcome, Watch, box_pairs
+from .mass_modification import MassModificationContact
+from .passes import Passes
 from .deck import CardState, touching
 
 Array = NDArray[np.float64]
@@ -52,7 +53,7 @@ def _keys(contacts: coupling.CardContacts) -> list[tuple[int, int, int]]:
     return list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
 
 
-class _SemismoothPasses(_Passes):
+class _SemismoothPasses(Passes):
     """The passes of one step with the card-card active set inside each solve: the
     candidates (``cands``, inactive contacts) live beside the active ``links``."""
 
