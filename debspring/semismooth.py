@@ -213,13 +213,25 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
     compiled = semismooth_kernel.iterate(problems, cards, rates, state, x, tol, friction, pinned,
                                          MAX_ITERATIONS, MAX_SWITCHES, CONE_TOLERANCE,
                                          COMPLIANCE)
-    if compiled is not None:     # the iterations below, step for step, in one compiled call
-        converged, iterations, normal, tangential = compiled
-        if not converged:
-            return None
-        for k in cards:
-            problems[k].extra = normal[k] + tangential[k]
-        return state.solution(x, normal, tangential, iterations)
+    if compiled is None:         # no compiled residual: the iterations in Python
+        return _iterate_python(problems, contacts, friction, rates, state, x, tol, pinned)
+    converged, iterations, normal, tangential = compiled   # _iterate_python's, step for step
+    if not converged:
+        return None
+    for k in cards:
+        problems[k].extra = normal[k] + tangential[k]
+    return state.solution(x, normal, tangential, iterations)
+
+
+def _iterate_python(problems: dict[int, StepProblem], contacts: CardContacts, friction: float,
+                    rates: _Rates, state: _State, x: dict[int, Array], tol: dict[int, float],
+                    pinned: NDArray[np.bool_]) -> SemismoothSolution | None:
+    """The semismooth Newton iterations of :func:`semismooth_solve` from ``x`` (updated in
+    place) and ``state``: decide the active set on the rows' rates, solve the joint Newton
+    step of that piece, until the set stays and the residuals are at their tolerances
+    (the compiled :func:`debspring.semismooth_kernel.iterate` runs the same steps)."""
+    cards = sorted(problems)
+    m = len(contacts)
     rho: Array | None = None
     piece: _Piece | None = None
     last: dict[int, float] = {}
