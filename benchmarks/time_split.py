@@ -12,6 +12,11 @@ is the glue: NumPy calls on a card's 25 nodes, the contact sets, the books, the
 bookkeeping of the passes. The loading plus the kernels is what an engine compiled
 whole would still pay: the floor under the scene's wall time on this machine.
 
+The pieces of a cluster step (:data:`PIECES`: the obstacles' contact sets, the semismooth
+solve, the card-card candidates, the plastic reset, the books and checks) are timed the
+same way, each with the kernel time inside it, as shares of the cluster steps. Pieces may
+hold one another (``ClusterStep._accept`` holds ``Books.obstacle_work``).
+
 Run: ``python -m benchmarks.time_split [--scene NAME] [--out DIR]`` in a fresh process
 (about 10 s on the default scene; the loading is that of a first run), or
 ``python -m benchmarks --only split``.
@@ -26,9 +31,24 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 
 from debspring.scene import load_scene
+
+#: The pieces of a cluster step timed apart: (label, module, owner or None, attribute), the
+#: attribute patched where the engine looks it up.
+PIECES = (
+    ("contact sets: constraints", "debspring.contact", "ContactSet", "constraints"),
+    ("contact sets: rules (update)", "debspring.contact_rules", "ActiveSetRules", "update"),
+    ("contact sets: prepare", "debspring.contact", "ContactSet", "prepare"),
+    ("contact sets: copy", "debspring.contact", "ContactSet", "copy"),
+    ("contact sets: impact reset", "debspring.spring.passes", None, "impact_reset"),
+    ("contact sets: obstacle work", "debspring.spring.budget", "Books", "obstacle_work"),
+    ("semismooth solve", "debspring.spring.semismooth_contact", None, "semismooth_solve"),
+    ("card-card candidates", "debspring.spring.semismooth_contact", "_SemismoothPasses", "_candidates"),
+    ("card-card plastic reset", "debspring.coupling", None, "plastic_reset"),
+    ("books: account", "debspring.spring.budget", "Books", "account"),
+    ("checks: accept", "debspring.spring.step", "ClusterStep", "_accept"),
+)
 
 
 class _Clock:
@@ -42,6 +62,7 @@ class _Clock:
         self.calls = 0
         self.kinds: dict[str, list[float]] = {}      # kind -> [steps, wall, kernels, loading]
         self.bend = 0.0
+        self.pieces: dict[str, list[float]] = {}   # label -> [calls, wall, kernels]
 
 
 @contextmanager
@@ -96,12 +117,39 @@ def _timed(clock: _Clock):
     CPUDispatcher.__call__ = call
     dispatcher.Dispatcher._compile_for_args = loading
     ClusterStep.take, Bending.phase_one = timed_take, timed_bend
+    undo = [_patch_piece(clock, *piece) for piece in PIECES]
     try:
         yield clock
     finally:
+        for restore in reversed(undo):
+            restore()
         del CPUDispatcher.__call__
         dispatcher.Dispatcher._compile_for_args = load
         ClusterStep.take, Bending.phase_one = take, bend
+
+
+def _patch_piece(clock: _Clock, label: str, module: str, owner: str | None, name: str):
+    """Time ``module.owner.name`` (or ``module.name``) into ``clock.pieces[label]``; return
+    the function that puts it back."""
+    import importlib
+    holder = importlib.import_module(module)
+    if owner is not None:
+        holder = getattr(holder, owner)
+    raw = holder.__dict__[name] if owner is not None else getattr(holder, name)
+    func = raw.__func__ if isinstance(raw, staticmethod) else raw
+
+    def timed(*args, **kwargs):
+        k0, tic = clock.kernels, time.perf_counter()
+        try:
+            return func(*args, **kwargs)
+        finally:
+            row = clock.pieces.setdefault(label, [0, 0.0, 0.0])
+            row[0] += 1
+            row[1] += time.perf_counter() - tic
+            row[2] += clock.kernels - k0
+
+    setattr(holder, name, staticmethod(timed) if isinstance(raw, staticmethod) else timed)
+    return lambda: setattr(holder, name, raw)
 
 
 def measure(scene_name: str = "default") -> dict:
@@ -119,6 +167,9 @@ def measure(scene_name: str = "default") -> dict:
             "kernel_calls": clock.calls, "glue_s": wall - clock.loading - clock.kernels,
             "floor_s": clock.loading + clock.kernels, "phase_one_s": clock.bend,
             "cluster_steps_s": sum(r["wall_s"] for r in kinds.values()), "kinds": kinds,
+            "pieces": {label: {"calls": int(r[0]), "wall_s": r[1], "kernels_s": r[2]}
+                       for label, r in ((p[0], clock.pieces[p[0]]) for p in PIECES
+                                        if p[0] in clock.pieces)},
             "summary": result.summary()}
 
 
@@ -135,6 +186,11 @@ def report(out: Path | None = None, scene_name: str = "default") -> dict:
     for kind, r in f["kinds"].items():
         print(f"  {kind:<34} {r['steps']:>6} {r['wall_s']:>8.3f} {r['kernels_s']:>10.3f} "
               f"{r['glue_per_step_ms']:>13.2f}")
+    steps = f["cluster_steps_s"]
+    print(f"  {'piece of a cluster step':<34} {'calls':>6} {'wall s':>8} {'kernels s':>10} {'share':>7}")
+    for label, r in f["pieces"].items():
+        print(f"  {label:<34} {r['calls']:>6} {r['wall_s']:>8.3f} {r['kernels_s']:>10.3f} "
+              f"{r['wall_s'] / steps:>7.1%}")
     if out is not None:
         _write(Path(out), f)
     return f

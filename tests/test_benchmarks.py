@@ -313,6 +313,17 @@ def test_time_split_accounts_for_the_wall_time_and_leaves_the_physics_alone(tmp_
     assert (tmp_path / "time_split.png").stat().st_size > 0
     assert len((tmp_path / "time_split.csv").read_text().splitlines()) == len(f["kinds"]) + 1
     assert "__call__" not in CPUDispatcher.__dict__ and ClusterStep.take is take
+    # the pieces of a cluster step: those a lone card on the floor meets, timed inside
+    # the cluster steps, and put back
+    for label in ("contact sets: constraints", "contact sets: rules (update)", "books: account",
+                  "checks: accept"):
+        r = f["pieces"][label]
+        assert r["calls"] > 0 and 0.0 <= r["kernels_s"] <= r["wall_s"] <= f["cluster_steps_s"]
+    from debspring.contact import ContactSet
+    from debspring.spring import budget
+    assert ContactSet.constraints.__name__ == "constraints"
+    assert isinstance(budget.Books.__dict__["obstacle_work"], staticmethod)
+    assert budget.Books.__dict__["obstacle_work"].__func__.__name__ == "obstacle_work"
 
 
 def test_contact_solvers_benchmark_runs_both_solvers_on_the_same_scene(tmp_path):
