@@ -8,8 +8,13 @@ Rooms of the package, one concept each:
 ``deck``                  each card's state and phase; the run's shared state
 ``bending``               phase I, the PD hand (paper figure 1)
 ``obstacles``             what holds each card by mass modification
-``contact_solver``        the contact-solver interface and the paper's implementation
+``contact_solver``        the contact-solver interface: a step's outcome, the pass watch
+``mass_modification``     the paper's contact solver (obstacles and card-card rows)
+``passes``                its active sets iterated within a step
 ``semismooth_contact``    the default one: card-card active set inside the Newton solve
+``free_flight``           a lone card with nothing to touch, stepped without the passes
+``energy_guard``          a pass that gives the cards energy stops the passes
+``stops``                 Ctrl-C and SIGTERM taken where a step ends
 ``step``                  one accepted step of a cluster and its acceptance checks
 ``scheduler``             world steps: clusters (islands), multi-rate steps, halving
 ``sleeping``              when a card sleeps, and what wakes it
