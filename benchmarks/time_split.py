@@ -31,7 +31,6 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-
 from debspring.scene import load_scene
 
 #: The pieces of a cluster step timed apart: (label, module, owner or None, attribute), the
