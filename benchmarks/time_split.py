@@ -62,6 +62,7 @@ class _Clock:
         self.kinds: dict[str, list[float]] = {}      # kind -> [steps, wall, kernels, loading]
         self.bend = 0.0
         self.pieces: dict[str, list[float]] = {}   # label -> [calls, wall, kernels]
+        self.in_steps = 0          # > 0 inside a cluster step: the pieces count only there
 
 
 @contextmanager
@@ -97,9 +98,11 @@ def _timed(clock: _Clock):
     def timed_take(self, members, dt, depth):
         kind = "+".join(sorted(self.deck.cards[k].phase for k in members))
         k0, l0, tic = clock.kernels, clock.loading, time.perf_counter()
+        clock.in_steps += 1
         try:
             return take(self, members, dt, depth)
         finally:
+            clock.in_steps -= 1
             row = clock.kinds.setdefault(kind, [0, 0.0, 0.0, 0.0])
             row[0] += 1
             row[1] += time.perf_counter() - tic
@@ -138,6 +141,8 @@ def _patch_piece(clock: _Clock, label: str, module: str, owner: str | None, name
     func = raw.__func__ if isinstance(raw, staticmethod) else raw
 
     def timed(*args, **kwargs):
+        if not clock.in_steps:     # phase I books its steps too: not a cluster step's piece
+            return func(*args, **kwargs)
         k0, tic = clock.kernels, time.perf_counter()
         try:
             return func(*args, **kwargs)
