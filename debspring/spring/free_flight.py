@@ -49,7 +49,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     :class:`~debspring.spring.contact_solver.StepOutcome`, or None where a node of the
     trial may reach an obstacle (the passes then take the step). Raises ConvergenceError
     (the step is halved) where the Newton solve fails, as the passes do."""
-    from .contact_solver import StepOutcome, reset_energy
+    from .contact_solver import StepOutcome
     stats = solver.deck.stats
     obs = solver.obstacles.for_card(card)
     contacts = card.contacts.copy()
@@ -77,9 +77,9 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     masses = solver.masses
     zero = np.zeros_like(s1.positions)
     impulse = masses[:, None] * (starts - v0) / dt
+    # card_reset stays Trial's 0.0: with no card-card contact the reset changed nothing
     trial = Trial(s1, used, end.reaction, v_reset, 0.0, {}, {}, (zero, zero), True, impulse,
                   scheme, next_contacts=contacts)
-    trial.card_reset = reset_energy(masses, v_reset, starts)
     return StepOutcome({card.index: trial}, {card.index: system}, links, {})
 
 
