@@ -210,10 +210,14 @@ class DeckConfig:
     release_interval (s, 0.05): a card leaves at the earliest this long after the one in
     front of it, once that one has left the hand and it is itself in equilibrium.
     stack ("card"): what is behind a card, the next card of the deck simulated with
-    card-card contact. The card behind the last one is the rest of the deck, held still
-    in the hand: last_stack ("frozen") is that deck as a frozen curve, the last card's
-    phase-I shape shifted by ``spacing`` and fitted by a polynomial of stack_degree (6)
-    in the hand frame (the paper fits a quadratic, degree 2); "none" leaves nothing behind.
+    card-card contact. The card behind the last one is the rest of the deck, held in the
+    hand: last_stack ("card") makes it that deck's front card, held for good (simulated,
+    pushed by the last card as every card is by the one in front of it, so that the last
+    card springs as the others do) with the frozen curve behind it; "frozen" is that deck
+    as the frozen curve alone, the last card's phase-I shape shifted by ``spacing`` and
+    fitted by a polynomial of stack_degree (6) in the hand frame (the paper fits a
+    quadratic, degree 2): rigid, it ejects the last card at another angle; "none" leaves
+    nothing behind.
     stack "frozen" makes every card's stack such a frozen curve (the paper's model).
     contact_thickness (m, 0.0 = the card thickness): distance kept between the mid-lines
     of two cards in contact; stack_offset (m, 0.0 = contact_thickness) for frozen stacks.
@@ -225,7 +229,7 @@ class DeckConfig:
     spacing: float = 0.0
     release_interval: float = 0.05
     stack: str = "card"
-    last_stack: str = "frozen"
+    last_stack: str = "card"
     stack_degree: int = 6
     contact_thickness: float = 0.0
     stack_offset: float = 0.0
@@ -242,7 +246,7 @@ class DeckConfig:
         checks.nonnegative("deck.spacing", self.spacing)
         checks.nonnegative("deck.release_interval", self.release_interval)
         checks.choice("deck.stack", self.stack, ("card", "frozen"))
-        checks.choice("deck.last_stack", self.last_stack, ("frozen", "none"))
+        checks.choice("deck.last_stack", self.last_stack, ("card", "frozen", "none"))
         checks.integer_at_least("deck.stack_degree", self.stack_degree, 1)
         checks.nonnegative("deck.contact_thickness", self.contact_thickness)
         checks.nonnegative("deck.stack_offset", self.stack_offset)

@@ -154,10 +154,11 @@ def test_jacobian_is_the_residuals_derivative():
 def test_contact_methods_benchmark_steps_the_same_pile_both_ways(tmp_path):
     """benchmarks.contact_methods on the default 4-card scene at 0.75 s (three cards on
     the floor, sliding): both methods step the same cards from the same states, and five
-    flight steps later the cards' centres agree to 9.2e-5 m and their kinetic energy to
-    0.25 % (the paper's plastic impacts and the barrier are different contact models:
-    measured, not equal; 8e-6 m and 0.07 % with the landing steps under plain implicit
-    Euler); the barrier keeps every contact within its 10 um band. (At 0.70 s, with the
+    flight steps later the cards' centres agree to 1.4e-4 m and their kinetic energy to
+    1.3 % (the paper's plastic impacts and the barrier are different contact models:
+    measured, not equal; 9.2e-5 m and 0.25 % on the pile the frozen stack behind the last
+    card made, before the reserve card; 8e-6 m and 0.07 % with the landing steps under
+    plain implicit Euler); the barrier keeps every contact within its 10 um band. (At 0.70 s, with the
     landing steps under plain implicit Euler, the barrier's Newton did not converge in 60
     iterations on this scene: a limit of the peer, in docs/deck/README.md.)"""
     from benchmarks import contact_methods as cm
@@ -167,6 +168,6 @@ def test_contact_methods_benchmark_steps_the_same_pile_both_ways(tmp_path):
     assert mm["cards"] == ipc["cards"] == [0, 2, 3]
     assert mm["steps"] == ipc["steps"] == 5
     assert mm["linearisations"] > 0 and ipc["linearisations"] > 0
-    assert data["largest_centre_difference_m"] < 2e-4
-    assert ipc["kinetic_energy_J"] == pytest.approx(mm["kinetic_energy_J"], rel=0.01)
+    assert data["largest_centre_difference_m"] < 3e-4
+    assert ipc["kinetic_energy_J"] == pytest.approx(mm["kinetic_energy_J"], rel=0.03)
     assert 0.0 <= ipc["deepest_contact_m"] <= cm.BAND

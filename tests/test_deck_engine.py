@@ -135,7 +135,7 @@ def test_a_suit_neither_penetrates_nor_crosses(suit):
 
 def test_a_suit_closes_its_energy_budget(suit):
     assert suit.energy_closure <= 1e-6
-    for c in suit.cards:
+    for c in suit.simulated:
         for k in ("damping", "drag", "friction", "contact"):
             assert getattr(c.budget, k) >= -1e-6 * c.budget.hand, (c.index, k)
-    assert abs(sum(c.budget.exchange for c in suit.cards)) <= 1e-9 * suit.input_work
+    assert abs(sum(c.budget.exchange for c in suit.simulated)) <= 1e-9 * suit.input_work

@@ -51,12 +51,12 @@ def test_no_two_cards_cross_in_any_frame(run):
 
 def test_energy_closes_and_contact_only_dissipates(run):
     assert run.energy_closure <= 1e-6  # the engine closes the budget to ~4e-8 (issue 14: 1e-6)
-    for c in run.cards:
+    for c in run.simulated:           # the cards and the reserve behind the last one
         b = c.budget
         for k in ("damping", "drag", "friction", "contact"):
             assert getattr(b, k) >= -1e-6 * b.hand, (c.index, k)
         assert b.numerical >= -5e-3 * b.hand
-    assert abs(sum(c.budget.exchange for c in run.cards)) <= 1e-9 * run.input_work
+    assert abs(sum(c.budget.exchange for c in run.simulated)) <= 1e-9 * run.input_work
 
 
 def test_pd_hand_reaches_its_target_faster_than_a_constant_push(run):

@@ -45,9 +45,10 @@ def test_mesh_below_minimum_names_the_key(key):
 def test_plate_scene_refuses_a_deck_and_a_frozen_stack():
     with pytest.raises(ValueError, match=r"deck\.n_cards = 4.*allowed: 1"):
         card_spring(Scene().replace(model={"kind": "plate"}, output=QUIET))
-    with pytest.raises(ValueError, match=r"deck\.last_stack = 'frozen'.*allowed: 'none'"):
-        card_spring(Scene().replace(model={"kind": "plate"}, deck={"n_cards": 1},
-                                    output=QUIET))
+    for behind in ("card", "frozen"):      # the default, the rest of the deck's front card
+        with pytest.raises(ValueError, match=rf"deck\.last_stack = '{behind}'.*allowed: 'none'"):
+            card_spring(Scene().replace(model={"kind": "plate"},
+                                        deck={"n_cards": 1, "last_stack": behind}, output=QUIET))
 
 
 def test_twist_angle_of_a_helicoid():

@@ -34,9 +34,10 @@ def test_a_snapshot_replays_to_the_next_one_to_the_bit(tmp_path):
 
 
 def test_cluster_times_count_what_the_scheduler_counts():
-    # two cards to 0.35 s: releases, flight and a landing, with halved steps. The timing
-    # wrapper sees every try; its failed tries are the scheduler's halvings, counted apart
-    timed = deck_cost.run(n_cards=2, max_time=0.35)["figures"]
+    # two cards to 0.7 s: releases, flight and a landing, with halved steps (two, on the
+    # floor). The timing wrapper sees every try; its failed tries are the scheduler's
+    # halvings, counted apart
+    timed = deck_cost.run(n_cards=2, max_time=0.7)["figures"]
     steps = timed["cluster_steps"]
     failed = sum(v["tries"] for k, v in steps["by_kind"].items() if k.endswith("failed"))
     assert failed == sum(timed["halvings"].values()) > 0

@@ -45,7 +45,8 @@ def test_every_card_leaves_the_hand_lands_and_rests(deck):
 
 def test_energy_budget_closes_to_one_percent(deck):
     assert deck.energy_closure <= 1e-6  # the engine closes the budget to ~4e-8 (issue 14: 1e-6)
-    for c in deck.cards:
+    assert deck.reserve is not None     # the rest of the deck's front card has books too
+    for c in deck.simulated:
         b = c.budget
         assert abs(b.residual) <= 1e-6 * b.hand
         # every mechanism removes energy, none adds much
@@ -57,7 +58,7 @@ def test_energy_budget_closes_to_one_percent(deck):
         assert b.numerical >= -5e-3 * b.hand
     # card-card contact moves energy between cards (the front card pushes the one behind
     # it back) and creates none: the exchange entries cancel over the deck
-    exchange = [c.budget.exchange for c in deck.cards]
+    exchange = [c.budget.exchange for c in deck.simulated]
     assert max(abs(x) for x in exchange) > 1e-3 * deck.input_work
     assert abs(sum(exchange)) <= 1e-9 * deck.input_work
     # the deck's time series: stored energy + dissipated = initial + input, every saved step

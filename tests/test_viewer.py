@@ -34,9 +34,10 @@ def decode(s: str, dtype: str) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def one_card(tmp_path_factory):
-    """The quick scene with one card, run to rest (about 3 s)."""
+    """The quick scene with one card, run to rest (about 3 s), against the frozen stack:
+    the flight the pictures' figures below were measured on."""
     out = tmp_path_factory.mktemp("viewer") / "run"
-    scene = load_scene("quick").replace(deck={"n_cards": 1})
+    scene = load_scene("quick").replace(deck={"n_cards": 1, "last_stack": "frozen"})
     return card_spring(scene, out=out, progress=False, render=False), out
 
 

@@ -59,8 +59,8 @@ def check_plate_scene(scene: Scene) -> None:
         raise ValueError(f"deck.n_cards = {d.n_cards}: model.kind = 'plate' springs one card "
                          f"(plate-plate contact is not modelled); allowed: 1")
     if d.last_stack != "none" or d.stack != "card":
-        raise ValueError(f"deck.last_stack = {d.last_stack!r}: the plate scene has no frozen "
-                         f"stack behind its card; allowed: 'none'")
+        raise ValueError(f"deck.last_stack = {d.last_stack!r}: the plate scene has nothing "
+                         f"behind its card (no reserve card, no frozen stack); allowed: 'none'")
     if h.thumb_friction != 0.0:
         raise ValueError(f"hand.thumb_friction = {h.thumb_friction:g}: the plate's thumb is "
                          f"frictionless (the paper's phase II); allowed: 0")

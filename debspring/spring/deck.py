@@ -6,6 +6,11 @@ A card's phases (paper sec. 2.2): ``held`` in the hand (phase I; a held card is 
 thumb and the stack), ``flight`` (phase III, in the air and sliding on the floor or the
 pile) and ``rest``: asleep, a still contact partner of infinite mass that costs nothing
 per step until a load on it or an impact wakes it (:mod:`.sleeping`).
+
+Behind the last card of the deck (``deck.last_stack = "card"``) the rest of the deck is
+its front card, the *reserve*: simulated like every held card (still until the released
+card in front pushes it), never released, and left out of the frames and the summary's
+cards (its books are in the run's energy closure; :attr:`Deck.reserve`).
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ class CardState:
     landed: bool = False
     quiet_since: float | None = None      # release: no hand contact since; flight: slow since
     unbalanced: float = np.inf            # N, largest m |dv| / dt of the last step
+    reserve: bool = False                 # the rest of the deck's front card: never released
 
     @property
     def moving(self) -> bool:
@@ -123,6 +129,15 @@ class Deck:
 
     def moving(self) -> list[CardState]:
         return [c for c in self.cards if c.moving]
+
+    def dealt(self) -> list[CardState]:
+        """The cards the hand springs: every card but the reserve."""
+        return [c for c in self.cards if not c.reserve]
+
+    @property
+    def reserve(self) -> CardState | None:
+        """The reserve behind the last card (the rest of the deck's front card), if any."""
+        return self.cards[-1] if self.cards and self.cards[-1].reserve else None
 
     def touches(self, i: int, j: int | None = None) -> bool:
         """Whether card i is in contact with card j (None: with any card)."""

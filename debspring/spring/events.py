@@ -10,7 +10,7 @@ falls asleep; and the next card is released.
   (the pile).
 * Falls asleep: :mod:`.sleeping`.
 * The next card goes once the one in front has left, it is itself in equilibrium and
-  ``deck.release_interval`` has passed.
+  ``deck.release_interval`` has passed; the reserve behind the last card never goes.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class Events:
         interval = self.world.scene.deck.release_interval
         for k in range(1, len(cards)):
             c, prev = cards[k], cards[k - 1]
-            if c.phase == HELD and prev.phase in (FLIGHT, REST) and not c.awake and \
+            if c.phase == HELD and not c.reserve and prev.phase in (FLIGHT, REST) and not c.awake and \
                     t >= prev.summary.release_time + interval - 1e-12:
                 self.release(c, t)
                 return True

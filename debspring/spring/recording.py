@@ -1,5 +1,7 @@
 """What a run keeps: the frames (every ``output.frame_interval``), the deck's energy totals
-at every world step, the deepest penetrations, and the result built from them."""
+at every world step, the deepest penetrations, and the result built from them. The
+reserve behind the last card is in the energy totals and the penetrations, not in the
+frames (the viewers draw it as the front of the stack)."""
 
 from __future__ import annotations
 
@@ -41,13 +43,14 @@ class Recorder:
         self.energy.append(Books.deck_totals(cards, SpringResult.ENERGY_COLUMNS))
         self._penetration()
         if t + 1e-12 >= self.next_frame or force:
-            q = np.array([c.state.positions for c in cards])
-            ph = np.array([0 if c.phase == REST else PHASE_NUMBER[c.phase] for c in cards])
+            shown = self.deck.dealt()         # the reserve is drawn as the stack's front
+            q = np.array([c.state.positions for c in shown])
+            ph = np.array([0 if c.phase == REST else PHASE_NUMBER[c.phase] for c in shown])
             self.frames_t.append(t)
             self.frames_q.append(q)
             self.frames_p.append(ph)
             if self.callback is not None:
-                self.callback(t, q, ph, [c.summary.face for c in cards])
+                self.callback(t, q, ph, [c.summary.face for c in shown])
             self.next_frame += self.world.scene.output.frame_interval
 
     def finish(self) -> None:
@@ -98,10 +101,11 @@ class Recorder:
         """The run's :class:`SpringResult` as it stands."""
         s = self.deck.stats
         return SpringResult(self.world.scene, np.array(self.frames_t), np.array(self.frames_q),
-                            np.array(self.frames_p), [c.summary for c in self.deck.cards],
+                            np.array(self.frames_p), [c.summary for c in self.deck.dealt()],
                             phase_one, np.array(self.energy_t), np.array(self.energy),
                             s["pen_ground"], s["pen_card"], int(s["steps"]), status, message,
                             unresolved_steps=int(s["unresolved"]), deep_contact_steps=int(s["deep"]),
                             forced_steps=int(s.get("forced", 0)),  # old snapshots lack it
                             card_steps=int(s["card_steps"]), slept_card_steps=int(s["slept"]),
-                            phase=phase)
+                            phase=phase,
+                            reserve=None if self.deck.reserve is None else self.deck.reserve.summary)

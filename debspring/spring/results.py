@@ -149,8 +149,11 @@ class SpringResult:
     forced_steps : steps kept at the smallest step although implicit Euler or the card
         contacts made energy in them beyond the checks' slack (the energy is in the books).
     card_steps, slept_card_steps : card-steps of the world steps after the first release,
-        all and those of sleeping cards (which cost nothing).
+        all and those of sleeping cards (which cost nothing); the reserve's among them.
     extras : further sections of the summary (error estimates, the chosen resolution).
+    reserve : the :class:`CardSummary` of the reserve behind the last card (the rest of
+        the deck's front card, held for good; ``deck.last_stack = "card"``), or None: not in
+        ``cards`` nor the frames, but its books are in ``input_work`` and ``energy_closure``.
     """
 
     scene: Scene
@@ -174,20 +177,27 @@ class SpringResult:
     slept_card_steps: int = 0
     phase: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
+    reserve: CardSummary | None = None
 
     ENERGY_COLUMNS = ("kinetic", "elastic", "gravitational", "initial", "hand", "damping",
                       "drag", "friction", "contact", "numerical", "exchange")
 
     @property
     def input_work(self) -> float:
-        """Total work of the hand on the deck, J."""
-        return float(sum(c.budget.hand for c in self.cards))
+        """Total work of the hand on the deck (the reserve's included), J."""
+        return float(sum(c.budget.hand for c in self.simulated))
 
     @property
     def energy_closure(self) -> float:
-        """|sum of budget residuals| / input work (-)."""
-        res = sum(c.budget.residual for c in self.cards)
+        """|sum of budget residuals| / input work (-), the reserve's included."""
+        res = sum(c.budget.residual for c in self.simulated)
         return abs(res) / max(self.input_work, 1e-300)
+
+    @property
+    def simulated(self) -> list[CardSummary]:
+        """Every card the run simulated, the cards and the reserve: the books the energy
+        closure sums."""
+        return self.cards if self.reserve is None else [*self.cards, self.reserve]
 
     def summary(self) -> dict[str, Any]:
         """The JSON summary (per card and for the run)."""
@@ -213,6 +223,7 @@ class SpringResult:
                 "mid_deflection_m": self.phase_one.mid_deflection,
             },
             "cards": [c.as_dict() for c in self.cards],
+            **({} if self.reserve is None else {"reserve": self.reserve.as_dict()}),
             **self.extras,
             "parameters": self.scene.to_dict(),
         }

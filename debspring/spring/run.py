@@ -5,7 +5,8 @@ Phases (paper sec. 2.2), for a deck of ``deck.n_cards`` identical cards: I, the 
 in the hand (:mod:`.bending`); the deck is bent as one, every card a copy of the front
 card's equilibrium shifted back by the deck spacing. II, the hand lets go of the front
 card, which straightens against the card behind it (simulated; behind the last card the
-rest of the deck is a frozen curve) and slides off the thumb. III, flight with gravity
+rest of the deck: its front card held for good, the reserve, with a frozen curve behind
+it) and slides off the thumb. III, flight with gravity
 and air drag, landing on the floor or the pile with Coulomb friction, sleep.
 """
 
@@ -116,25 +117,26 @@ class CardSpring:
         # the thumb surface passes through the bottom node where phase I left it
         w.place_thumb(shape[0])
         frozen: dict[int, PolynomialCurve] = {}
-        n_cards = sc.deck.n_cards
+        size = w.deck_size
         g = sc.flight.gravity * w.beam.masses
-        for k in range(n_cards):
+        for k in range(size):
             q = shape + w.shift(k)
             b = budget1.copy()
             b.gravitational += float(g @ q[:, 1]) - float(g @ shape[:, 1])
             b.initial += b.gravitational - budget1.gravitational
             stack_key = f"card{k + 1}"
-            if sc.deck.stack == "frozen" or (k == n_cards - 1 and sc.deck.last_stack == "frozen"):
+            if sc.deck.stack == "frozen" or (k == size - 1 and sc.deck.last_stack != "none"):
                 frozen[k] = w.frozen_stack(shape, k)
                 stack_key = "stack"
-            elif k == n_cards - 1:
+            elif k == size - 1:
                 stack_key = None
             # the hands of the held cards keep pushing with the full (ramped-up) load
             hand: PDHand = w.hand(h.kp, h.kd, k, ramp=0.0)
             deck.cards.append(CardState(k, w.beam, State(t0, q.copy(), np.zeros_like(q)), HELD,
                                         w.hand_constraints(), hand, h.damping,
                                         ContactSet(w.beam.n_nodes),
-                                        CardSummary(k, sc.deck.face(k), budget=b), stack_key))
+                                        CardSummary(k, sc.deck.face(k), budget=b), stack_key,
+                                        reserve=k >= sc.deck.n_cards))
         deck.time = t0
         return frozen
 
@@ -160,7 +162,7 @@ class CardSpring:
         bar = self._bar()
         stopped = ""
         try:
-            while deck.time < t_end - 1e-12 and not all(c.phase == REST for c in deck.cards):
+            while deck.time < t_end - 1e-12 and not all(c.phase == REST for c in deck.dealt()):
                 if self.wall_limit is not None and time.perf_counter() - wall0 > self.wall_limit:
                     stopped = self._stop_message(deck, deck.time - t0)
                     break
@@ -194,7 +196,7 @@ class CardSpring:
     @staticmethod
     def _where(deck: Deck) -> str:
         """The phase of the front-most moving card, as the messages give it."""
-        moving = [c for c in deck.cards if c.phase in (RELEASE, FLIGHT)] or deck.cards
+        moving = [c for c in deck.dealt() if c.phase in (RELEASE, FLIGHT)] or deck.dealt()
         if not moving:
             return "phase I (bending)"
         c = moving[0]
@@ -211,7 +213,7 @@ class CardSpring:
                     bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
 
     def _stop_message(self, deck: Deck, simulated: float) -> str:
-        s = [c.summary for c in deck.cards]
+        s = [c.summary for c in deck.dealt()]
         return (f"stopped at the wall-clock limit of {self.wall_limit:g} s after {simulated:.4g} s "
                 f"simulated: {sum(x.release_time is not None for x in s)} of {len(s)} cards released, "
                 f"{sum(x.first_ground_time is not None for x in s)} landed, "

@@ -170,7 +170,19 @@ class World:
     # -- the deck behind a card ---------------------------------------------------------------
     def frozen_needed(self) -> bool:
         d = self.scene.deck
-        return d.stack == "frozen" or d.last_stack == "frozen"
+        return d.stack == "frozen" or d.last_stack != "none"
+
+    @property
+    def reserve(self) -> bool:
+        """Whether the deck has a reserve behind its last card (the rest of the deck's front
+        card, held for good: ``deck.last_stack = "card"``; a deck of frozen stacks has none)."""
+        d = self.scene.deck
+        return d.last_stack == "card" and d.stack == "card"
+
+    @property
+    def deck_size(self) -> int:
+        """The cards simulated: ``deck.n_cards``, and the reserve."""
+        return self.scene.deck.n_cards + int(self.reserve)
 
     def frozen_stack(self, shape: Array, k: int, spacing: float | None = None) -> PolynomialCurve:
         """The frozen stack behind card k: the card's shape shifted back by one spacing,
@@ -188,7 +200,7 @@ class World:
         bent = self.bent_guess()
         d = self.scene.deck
         card = np.inf
-        if d.n_cards > 1 and d.stack == "card":
+        if self.deck_size > 1 and d.stack == "card":
             card = gap(bent, bent - spacing * self.front, self.contact_thickness)
         stack = np.inf
         if self.frozen_needed():
@@ -214,7 +226,7 @@ class World:
         sc = self.scene
         bent = self.bent_guess()
         floor = sc.flight.ground_height + 0.5 * self.thickness
-        for k in (0, sc.deck.n_cards - 1):
+        for k in (0, self.deck_size - 1):
             for shape, what in ((self.straight(), "the straight card at the start of phase I"),
                                 (bent, "the bent card at the end of phase I")):
                 low = float(np.min((shape + self.shift(k))[:, 1]))

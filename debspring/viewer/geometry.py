@@ -4,16 +4,19 @@ the floor and the camera, all derived from a run's saved frames and its scene pa
 Coordinates are those of the VTK series (:mod:`debspring.io`): a point (x, y) of the
 bending plane is (x, 0, y) in 3-D, z up, and the card width runs along the 3-D y axis.
 
-The hand of the run (``debspring/spring.py``, paper sec. 2.2a): the fingers pin the top node
+The hand of the run (:mod:`debspring.spring`, paper sec. 2.2a): the fingers pin the top node
 (N-1) of every card still held, the thumb is a surface through the front card's bottom
 node at the end of phase I, perpendicular to the card axis a = (sin tilt, cos tilt),
 ending ``hand.thumb_tip`` in front of it along f = (cos tilt, -sin tilt). The frames start
 at the first release (t0, the end of phase I), so frame 0 holds every card at its hand
 position: the front card's phase-I shape shifted back by k ``deck.spacing`` along f. The
-frozen stack behind the last card (``deck.last_stack = "frozen"``, or every card's with
+stack behind the last card (``deck.last_stack = "frozen"``, or every card's with
 ``deck.stack = "frozen"``) is that card's shape shifted back one more spacing and fitted
 by a polynomial of degree ``deck.stack_degree`` in the hand frame, as the run fits it
-(:meth:`debspring.obstacles.PolynomialCurve.fit`).
+(:meth:`debspring.obstacles.PolynomialCurve.fit`). With ``deck.last_stack = "card"`` that
+curve is the reserve, the rest of the deck's front card held for good (the run's frozen
+curve lies one spacing behind it): the frames leave the reserve out, and it moves by
+microns when the last card pushes it, so the viewer draws it still.
 
 Fingers and thumb are drawn as capsules (segment p0-p1 and radius, m): three fingers lying
 on the top edge of the deck across its thickness, whose front end follows the front-most
@@ -130,7 +133,7 @@ def stack_curves(first: Array, params: dict[str, Any], samples: int = 41) -> Arr
     m: layer 0 is the fitted curve the run uses, the others are it shifted back by
     DECK_DEPTH / DECK_LAYERS each (drawn only). Empty (0, M, 2) when the scene has none."""
     deck = params["deck"]
-    if deck["last_stack"] != "frozen" and deck["stack"] != "frozen":
+    if deck["last_stack"] == "none" and deck["stack"] != "frozen":
         return np.zeros((0, samples, 2))
     axis, front = hand_frame(params)
     s = spacing(first, params)
