@@ -1,8 +1,8 @@
 """How far a scene's resolution is from the converged answer, and the coarsest one that is close enough.
 
-A *study* runs card 1 of a scene alone (``deck.n_cards = 1``: behind it the frozen rest of
-the deck) on two refinement ladders around the scene's own resolution (N0 nodes, release
-and flight steps dt0):
+A *study* runs card 1 of a scene alone (``deck.n_cards = 1``: behind it the rest of the
+deck, the scene's ``deck.last_stack``) on two refinement ladders around the scene's own
+resolution (N0 nodes, release and flight steps dt0):
 
 * nodes N_k = (N0 - 1) 2^k + 1 (the node spacing dl halved per level) at dt0;
 * steps dt0 / 2^j (release.dt and flight.dt together) at N0.
@@ -11,7 +11,10 @@ Each observable of :data:`OBSERVABLES` gets a Richardson analysis per ladder
 (:mod:`debspring.richardson`); the estimated discretisation error of a run at (N_k, dt0/2^j)
 is e_N(k) + e_dt(j), the two errors taken as additive (each ladder holds the other
 resolution fixed, so its differences see only its own error). Card 1 in a deck has card 2
-behind it in place of the frozen stack; its error is taken to be card 1's alone.
+behind it; alone it has the reserve (``last_stack = "card"``, the default), a held card
+as well, and ejects as it does in the deck (in the default scene to the bit);
+against the frozen stack (``last_stack = "frozen"``) it ejects at another angle, and its
+error is then taken to be card 1's alone.
 
 Studies are cached as JSON, one file per physical scene (every parameter except the
 resolution, the deck size, the faces and the output), in ``$DEBSPRING_CACHE`` or
