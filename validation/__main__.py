@@ -1,9 +1,10 @@
-"""Command line: ``python -m validation report|converge|scene-convergence``.
+"""Command line: ``python -m validation report|converge|scene-convergence|backing``.
 
     python -m validation report --out report --level quick
     python -m validation report --out report --level full --workers 2   # on dask
     python -m validation converge --quantity buckle-shape --nodes 11 21 41 81
     python -m validation scene-convergence default --out scene-conv
+    python -m validation backing default --out backing   # what stands behind a card
 
 BLAS is pinned to one thread unless the environment says otherwise: the matrices are small
 and banded, where threads only add overhead (and noise to the timings of section 5).
@@ -54,7 +55,28 @@ def _parser() -> argparse.ArgumentParser:
                           "the default scene); quick: nodes 13-49, 2 starts")
     scn.add_argument("--no-cache", action="store_true",
                      help="do not store the study in the error-estimate cache")
+    bk = sub.add_parser("backing", help="card 1's ejection against each backing (the reserve, "
+                                        "a still card, the frozen stack, ...) by node count and step")
+    bk.add_argument("scene", nargs="?", default="default",
+                    help="scene TOML file or built-in name (default: default)")
+    bk.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    bk.add_argument("--level", default="full", choices=("quick", "full"),
+                    help="full: N0, 2 N0 - 1, 4 N0 - 3 nodes and release.dt halved three times "
+                         "(about 3 min for the default scene); quick: one of each")
     return parser
+
+
+def _backing(args: argparse.Namespace) -> int:
+    from debspring import load_scene
+    from .backing import run, table, write
+    from .report import prepare_output
+    scene = load_scene(args.scene)
+    out = prepare_output(args.out)
+    rows = run(scene, args.level)
+    print(table(rows))
+    for path in write(rows, out):
+        print(f"wrote {path}")
+    return 0
 
 
 def _scene_convergence(args: argparse.Namespace) -> int:
@@ -90,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0 if n_failed == 0 and not errors else 1
         if args.command == "scene-convergence":
             return _scene_convergence(args)
+        if args.command == "backing":
+            return _backing(args)
         from .convergence import format_table, run_study, write_study
         out = prepare_output(args.out)
         study = run_study(args.quantity, args.nodes, progress=True)
