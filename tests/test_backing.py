@@ -50,3 +50,14 @@ def test_write_keeps_every_row(rows, tmp_path):
     assert [r["backing"] for r in got] == ["reserve", "still", "frozen"]
     assert float(got[2]["ejection_angle_deg"]) == rows["frozen"]["ejection_angle_deg"]
     assert paths[2].stat().st_size > 10_000
+
+
+def test_the_command_writes_its_files(tmp_path, monkeypatch, capsys):
+    from validation.__main__ import main
+    whole = backing.run
+    # the thumb alone, the quick ladder (three runs of the quick scene): the command's wiring
+    monkeypatch.setattr(backing, "run", lambda scene, level: whole(scene, level, ("none",), False))
+    assert main(["backing", "quick", "--out", str(tmp_path / "b"), "--level", "quick"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("\nnone ") == 3 and "wrote" in printed
+    assert {p.name for p in (tmp_path / "b").iterdir()} >= {"backing.csv", "backing.json", "backing.png"}

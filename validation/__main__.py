@@ -45,25 +45,27 @@ def _parser() -> argparse.ArgumentParser:
     conv.add_argument("--nodes", required=True, nargs="+", type=int, metavar="N")
     conv.add_argument("--out", default="convergence", metavar="DIR",
                       help="directory for the CSV and PNG (default: ./convergence)")
-    scn = sub.add_parser("scene-convergence", help="a card spring scene's card 1 by node count "
-                                                   "and step: orders, Richardson limits, error bars")
-    scn.add_argument("scene", nargs="?", default="default",
-                     help="scene TOML file or built-in name (default: default)")
-    scn.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    scn.add_argument("--level", default="full", choices=("quick", "full"),
-                     help="full: nodes 13-97, steps halved twice, 6 perturbed starts (~1 min for "
-                          "the default scene); quick: nodes 13-49, 2 starts")
+    scn = _scene_study(sub, "scene-convergence", "a card spring scene's card 1 by node count and "
+                       "step: orders, Richardson limits, error bars",
+                       "full: nodes 13-97, steps halved twice, 6 perturbed starts (~1 min for the "
+                       "default scene); quick: nodes 13-49, 2 starts")
     scn.add_argument("--no-cache", action="store_true",
                      help="do not store the study in the error-estimate cache")
-    bk = sub.add_parser("backing", help="card 1's ejection against each backing (the reserve, "
-                                        "a still card, the frozen stack, ...) by node count and step")
-    bk.add_argument("scene", nargs="?", default="default",
-                    help="scene TOML file or built-in name (default: default)")
-    bk.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    bk.add_argument("--level", default="full", choices=("quick", "full"),
-                    help="full: N0, 2 N0 - 1, 4 N0 - 3 nodes and release.dt halved three times "
-                         "(about 3 min for the default scene); quick: one of each")
+    _scene_study(sub, "backing", "card 1's ejection against each backing (the reserve, a still "
+                 "card, the frozen stack, ...) by node count and step",
+                 "full: N0, 2 N0 - 1, 4 N0 - 3 nodes and release.dt halved three times (about "
+                 "1.5 min for the default scene); quick: one of each")
     return parser
+
+
+def _scene_study(sub, name: str, what: str, levels: str) -> argparse.ArgumentParser:
+    """A subcommand that studies a scene: SCENE, --out DIR and --level quick|full."""
+    p = sub.add_parser(name, help=what)
+    p.add_argument("scene", nargs="?", default="default",
+                   help="scene TOML file or built-in name (default: default)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--level", default="full", choices=("quick", "full"), help=levels)
+    return p
 
 
 def _backing(args: argparse.Namespace) -> int:
