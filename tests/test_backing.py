@@ -4,7 +4,7 @@ import csv
 
 import pytest
 
-from debspring import load_scene
+from debspring import coupling, load_scene
 from debspring.spring.sleeping import Sleeping
 from debspring.spring.world import World
 from validation import backing
@@ -14,7 +14,8 @@ QUICK = load_scene("quick")      # 15 nodes
 
 @pytest.fixture(scope="module")
 def rows():
-    return {name: backing.run_one(QUICK, name, 15, 1e-4) for name in ("reserve", "still", "frozen")}
+    return {name: backing.run_one(QUICK, name, 15, 1e-4)
+            for name in ("reserve", "still", "frozen", "one-way", "polyline")}
 
 
 def test_the_backings_give_does_not_matter_its_contact_model_does(rows):
@@ -30,12 +31,24 @@ def test_the_backings_give_does_not_matter_its_contact_model_does(rows):
     assert 15.0 < drop < 21.0
 
 
+def test_one_way_card_contact_is_the_obstacle_contact(rows):
+    # card-card contact without the backing's nodes on the front card gives what the
+    # obstacle contact gives on the same shape (measured 16.35 and 16.08 deg; 19.71 and
+    # 19.56 at 25 nodes), not what the two-way contact gives (26.86 deg): the backing's end
+    # nodes pressing on the front card's face are what decides
+    one_way, line = rows["one-way"]["ejection_angle_deg"], rows["polyline"]["ejection_angle_deg"]
+    assert abs(one_way - line) <= 1.0
+    assert rows["still"]["ejection_angle_deg"] - one_way > 8.0
+
+
 def test_stand_ins_are_put_back_and_names_checked(tmp_path):
-    before = (Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack)
-    for name in ("still", "polyline"):
+    def now():
+        return Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack, coupling.detect
+    before = now()
+    for name in ("still", "one-way", "polyline"):
         with backing.backing(name):
-            assert (Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack) != before
-        assert (Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack) == before
+            assert now() != before
+        assert now() == before
     with pytest.raises(ValueError, match=r"backing = 'palm': allowed: 'reserve', 'still'"):
         backing.run_one(QUICK, "palm", 15, 1e-4)
     with pytest.raises(ValueError, match=r"level = 'huge': allowed: 'quick', 'full'"):
@@ -47,7 +60,7 @@ def test_write_keeps_every_row(rows, tmp_path):
     assert [p.name for p in paths] == ["backing.csv", "backing.json", "backing.png"]
     with paths[0].open() as f:
         got = list(csv.DictReader(f))
-    assert [r["backing"] for r in got] == ["reserve", "still", "frozen"]
+    assert [r["backing"] for r in got] == ["reserve", "still", "frozen", "one-way", "polyline"]
     assert float(got[2]["ejection_angle_deg"]) == rows["frozen"]["ejection_angle_deg"]
     assert paths[2].stat().st_size > 10_000
 

@@ -11,6 +11,9 @@ the scene alone (``deck.n_cards = 1``, to ``MAX_TIME`` s after its release) agai
   whether the backing's give matters;
 * ``frozen``: the rest of the deck as a rigid fitted curve (``last_stack = "frozen"``,
   the paper's; obstacle contact);
+* ``one-way``: the still card with card-card contact one way only (the front card's nodes
+  on the backing's segments, not the backing's nodes on the front card's): what the
+  obstacle contact, one-way by construction, leaves out;
 * ``polyline``: the reserve's shape as a still polyline through the obstacle contact: the
   obstacle path on the card-card path's geometry;
 * ``none``: nothing behind it, the thumb alone;
@@ -20,9 +23,10 @@ release.dt / 2^j at N0 (flight.dt is left: the ejection is measured at the relea
 writes ``backing.csv`` (a row a run), ``backing.json`` and ``backing.png``, and prints the
 table; ``docs/deck/README.md`` (tenth session) reads the full study.
 
-``still`` and ``polyline`` are not scene options: they are made here, for the length of a
-run, by standing in for :meth:`debspring.spring.sleeping.Sleeping.asleep_near` (the
-reserve becomes a still contact partner and is never woken) and
+``still``, ``one-way`` and ``polyline`` are not scene options: they are made here, for the
+length of a run, by standing in for :meth:`debspring.spring.sleeping.Sleeping.asleep_near`
+(the reserve becomes a still contact partner and is never woken), for
+:func:`debspring.coupling.detect` (no new contact of the reserve's nodes) and for
 :meth:`debspring.spring.world.World.frozen_stack` (a :class:`debspring.obstacles.Polyline`
 of the shifted shape in place of the fitted curve).
 """
@@ -39,15 +43,16 @@ from typing import Any, Iterator
 import numpy as np
 
 from debspring import Scene, card_spring, load_scene
+from debspring import coupling
 from debspring.contact import Polyline
 from debspring.spring import sleeping as sleeping_module
 from debspring.spring import world as world_module
 
 #: The backings, in the order of the table.
-BACKINGS = ("reserve", "still", "frozen", "polyline", "none")
+BACKINGS = ("reserve", "still", "one-way", "frozen", "polyline", "none")
 #: The deck's last_stack each backing runs with.
-LAST_STACK = {"reserve": "card", "still": "card", "frozen": "frozen", "polyline": "frozen",
-              "none": "none"}
+LAST_STACK = {"reserve": "card", "still": "card", "one-way": "card", "frozen": "frozen",
+              "polyline": "frozen", "none": "none"}
 #: Simulated time after the release, s: the card has left the hand well before (about 11 ms).
 MAX_TIME = 0.02
 #: Ladder levels (k of the node ladder, j of the step ladder) by level of the study.
@@ -68,19 +73,10 @@ def backing(name: str) -> Iterator[None]:
     docstring for ``still`` and ``polyline``; nothing for the others)."""
     _check(name)
     saved = []
-    if name == "still":
-        cls = sleeping_module.Sleeping
-        saved = [(cls, k, cls.__dict__[k]) for k in ("asleep_near", "wake_held", "wake_touched")]
-        near = cls.asleep_near
-
-        def asleep_near(self, moving, dt):
-            out = near(self, moving, dt)
-            if self.deck.reserve is not None:
-                out[self.deck.reserve.index] = self.deck.reserve.state.positions
-            return out
-        cls.asleep_near = asleep_near
-        cls.wake_held = lambda self, dt: set()
-        cls.wake_touched = lambda self, trials: set()
+    if name in ("still", "one-way"):
+        saved = _still()
+    if name == "one-way":
+        saved += _one_way()
     elif name == "polyline":
         cls = world_module.World
         saved = [(cls, "frozen_stack", cls.__dict__["frozen_stack"])]
@@ -96,6 +92,35 @@ def backing(name: str) -> Iterator[None]:
     finally:
         for cls, key, value in saved:
             setattr(cls, key, value)
+
+
+def _still() -> list[tuple[Any, str, Any]]:
+    """The reserve a still contact partner, never woken; what was replaced."""
+    cls = sleeping_module.Sleeping
+    saved = [(cls, k, cls.__dict__[k]) for k in ("asleep_near", "wake_held", "wake_touched")]
+    near = cls.asleep_near
+
+    def asleep_near(self, moving, dt):
+        out = near(self, moving, dt)
+        if self.deck.reserve is not None:
+            out[self.deck.reserve.index] = self.deck.reserve.state.positions
+        return out
+    cls.asleep_near = asleep_near
+    cls.wake_held = lambda self, dt: set()
+    cls.wake_touched = lambda self, trials: set()
+    return saved
+
+
+def _one_way() -> list[tuple[Any, str, Any]]:
+    """No new card-card contact of the reserve's nodes (card 1: :func:`run_one` deals one
+    card); what was replaced."""
+    detect = coupling.detect
+
+    def one_way(a, b, *args, **kwargs):
+        return coupling.CardContacts.empty() if a == 1 else detect(a, b, *args, **kwargs)
+    saved = [(coupling, "detect", detect)]
+    coupling.detect = one_way
+    return saved
 
 
 def run_one(scene: Scene, name: str, n_nodes: int, release_dt: float) -> dict[str, Any]:
