@@ -12,6 +12,7 @@ and air drag, landing on the floor or the pile with Coulomb friction, sleep.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -37,6 +38,8 @@ from .step import ClusterStep
 from .stops import Stops
 from .world import World
 
+#: Seconds between two redraws of the progress bar into a pipe or a file.
+PIPE_INTERVAL = 5.0
 #: Contact solvers by the name of ``model.contact``.
 CONTACT_SOLVERS = {"mass-modification": MassModificationContact, "semismooth": SemismoothContact}
 
@@ -173,9 +176,8 @@ class CardSpring:
                 stops.check()                 # a stop asked for, with the step recorded
                 if self.step_callback is not None:
                     self.step_callback(deck, time.perf_counter() - tic)
-                if bar is not None:
-                    bar.n = round(deck.time - t0, 3)
-                    bar.refresh()
+                if bar is not None:       # drawn at most every mininterval (see _bar)
+                    bar.update(round(deck.time - t0, 3) - bar.n)
         except (ConvergenceError, FloatingPointError, np.linalg.LinAlgError) as exc:
             phase = self._where(deck)
             raise SpringError(f"the run failed: {exc}", deck.time, phase,
@@ -205,11 +207,16 @@ class CardSpring:
         return f"phase {PHASE_NUMBER[c.phase]} of card {c.index}"
 
     def _bar(self):
+        """The progress bar of phases II and III in simulated seconds, or None. Redrawn at
+        most ten times a second on a terminal and every PIPE_INTERVAL s into a pipe or a
+        file (a log gets a line every few seconds, not one every world step)."""
         if not self.progress:
             return None
         from tqdm import tqdm
         total = round(self.scene.flight.max_time, 3)
+        tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
         return tqdm(total=total, unit="s sim", desc="card spring",
+                    mininterval=0.1 if tty else PIPE_INTERVAL, miniters=1,
                     bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
 
     def _stop_message(self, deck: Deck, simulated: float) -> str:
