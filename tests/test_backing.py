@@ -52,7 +52,7 @@ def test_stand_ins_are_put_back_and_names_checked(tmp_path):
     with pytest.raises(ValueError, match=r"backing = 'palm': allowed: 'reserve', 'still'"):
         backing.run_one(QUICK, "palm", 15, 1e-4)
     with pytest.raises(ValueError, match=r"level = 'huge': allowed: 'quick', 'full'"):
-        backing.run(QUICK, "huge")
+        backing.study(QUICK, "huge")
 
 
 def test_write_keeps_every_row(rows, tmp_path):
@@ -67,9 +67,9 @@ def test_write_keeps_every_row(rows, tmp_path):
 
 def test_the_command_writes_its_files(tmp_path, monkeypatch, capsys):
     from validation.__main__ import main
-    whole = backing.run
+    whole = backing.study
     # the thumb alone, the quick ladder (three runs of the quick scene): the command's wiring
-    monkeypatch.setattr(backing, "run", lambda scene, level: whole(scene, level, ("none",), False))
+    monkeypatch.setattr(backing, "study", lambda scene, level: whole(scene, level, ("none",), False))
     assert main(["backing", "quick", "--out", str(tmp_path / "b"), "--level", "quick"]) == 0
     printed = capsys.readouterr().out
     assert printed.count("\nnone ") == 3 and "wrote" in printed

@@ -19,7 +19,7 @@ def test_every_comparison_computed(quick_report):
     _, sections = quick_report
     assert [s.key for s in sections] == ["shapes", "frequencies", "energy", "convergence",
                                          "pareto", "stability", "scene_convergence", "plate",
-                                         "contact_methods"]
+                                         "contact_methods", "backing"]
     errors = {s.key: s.error for s in sections if s.error}
     assert not errors, f"comparisons failed to compute: {errors}"
 

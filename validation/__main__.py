@@ -70,11 +70,11 @@ def _scene_study(sub, name: str, what: str, levels: str) -> argparse.ArgumentPar
 
 def _backing(args: argparse.Namespace) -> int:
     from debspring import load_scene
-    from .backing import run, table, write
+    from .backing import study, table, write
     from .report import prepare_output
     scene = load_scene(args.scene)
     out = prepare_output(args.out)
-    rows = run(scene, args.level)
+    rows = study(scene, args.level)
     print(table(rows))
     for path in write(rows, out):
         print(f"wrote {path}")

@@ -1,8 +1,8 @@
 """What stands behind a card when it springs: card 1's ejection against each backing, by
 node count and by release step.
 
-``python -m validation backing [SCENE] --out DIR [--level quick|full]`` runs card 1 of
-the scene alone (``deck.n_cards = 1``, to ``MAX_TIME`` s after its release) against
+``python -m validation backing [SCENE] --out DIR [--level quick|full]`` (:func:`study`)
+and section 10 of the report (:func:`run`) run card 1 of the scene alone (``deck.n_cards = 1``, to ``MAX_TIME`` s after its release) against
 
 * ``reserve``: the rest of the deck's front card, held in the hand and pushed back
   (``deck.last_stack = "card"``, the default; card-card contact), what every card of a
@@ -47,6 +47,9 @@ from debspring import coupling
 from debspring.contact import Polyline
 from debspring.spring import sleeping as sleeping_module
 from debspring.spring import world as world_module
+
+from .results import Section
+from .tolerances import Tolerances
 
 #: The backings, in the order of the table.
 BACKINGS = ("reserve", "still", "one-way", "frozen", "polyline", "none")
@@ -140,8 +143,8 @@ def run_one(scene: Scene, name: str, n_nodes: int, release_dt: float) -> dict[st
             "status": r.status, "wall_s": time.perf_counter() - tic}
 
 
-def run(scene: Scene | str = "default", level: str = "full",
-        backings: tuple[str, ...] = BACKINGS, progress: bool = True) -> list[dict[str, Any]]:
+def study(scene: Scene | str = "default", level: str = "full",
+          backings: tuple[str, ...] = BACKINGS, progress: bool = True) -> list[dict[str, Any]]:
     """Every backing on both ladders (:data:`LEVELS`); the rows of :func:`run_one`."""
     if level not in LEVELS:
         raise ValueError(f"level = {level!r}: allowed: {', '.join(map(repr, LEVELS))}")
@@ -222,3 +225,37 @@ def _chart(rows: list[dict[str, Any]], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def run(section: Section, level: str, tolerances: Tolerances) -> None:
+    """Section 10 of the report: the default scene's card 1 against each backing (quick: at
+    the scene's resolution; full: :func:`study`'s ladders, with the chart)."""
+    section.text.append(
+        "Card 1 of the default scene alone, to 20 ms after its release, against what stands "
+        "behind it: the reserve (the rest of the deck's front card, held and pushed back: "
+        "what every card of a deck has behind it), the same card kept still, the same card "
+        "with card-card contact one way only (its nodes left out), the rigid frozen stack "
+        "(the paper's; obstacle contact), the reserve's shape as a still polyline through "
+        "the obstacle contact, and nothing (the thumb alone). A held card and a still one "
+        "give the same ejection: the backing's give does not matter. One-way card-card "
+        "contact gives what the obstacle contact gives on the same shape: the backing's end "
+        "nodes pressing on the front card decide some 7 deg, and the frozen stack, one-way "
+        "and rigid, ejects the card about 18 deg lower (docs/deck/README.md, tenth session).")
+    rows = study("default", level, progress=False) if level == "full" else \
+        [run_one(load_scene("default"), name, 25, 1e-4) for name in BACKINGS]
+    section.add_table("backing", "Card 1's ejection against each backing",
+                      ["backing", "nodes", "release.dt, s", "ejection speed, m/s",
+                       "ejection angle, deg", "card penetration, m"],
+                      [[r["backing"], r["n_nodes"], r["release_dt_s"], r["ejection_speed_m_s"],
+                        r["ejection_angle_deg"], r["max_card_penetration_m"]] for r in rows])
+    if level == "full":
+        path = section.out_dir / "backing.png"
+        _chart(rows, path)
+        section.add_figure(path, "Card 1's ejection angle and speed against N and release.dt, "
+                                 "each backing from its run at the scene's resolution.")
+    at = {r["backing"]: r for r in rows if r["n_nodes"] == 25 and r["release_dt_s"] == 1e-4}
+    angle = {k: r["ejection_angle_deg"] for k, r in at.items()}
+    section.checks.append(tolerances.check("backing.max_still_against_held_deg", "25 nodes",
+                                           abs(angle["still"] - angle["reserve"])))
+    section.checks.append(tolerances.check("backing.max_one_way_against_obstacle_deg", "25 nodes",
+                                           abs(angle["one-way"] - angle["polyline"])))

@@ -19,8 +19,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import (contact_methods, convergence, energy, frequencies, pareto, scene_convergence,
-               shapes, stability)
+from . import (backing, contact_methods, convergence, energy, frequencies, pareto,
+               scene_convergence, shapes, stability)
 from . import plate
 from . import executor
 from .results import LEVELS, Check, Section, format_value, write_csv
@@ -47,6 +47,7 @@ COMPARISONS: tuple[Comparison, ...] = (
                scene_convergence.run),
     Comparison("plate", "8. Plate model", plate.run),
     Comparison("contact_methods", "9. Contact methods side by side", contact_methods.run),
+    Comparison("backing", "10. What stands behind a card", backing.run),
 )
 
 #: Tables longer than this are linked as CSV with only their first rows shown.
