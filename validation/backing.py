@@ -2,7 +2,8 @@
 node count and by release step.
 
 ``python -m validation backing [SCENE] --out DIR [--level quick|full]`` (:func:`study`)
-and section 10 of the report (:func:`run`) run card 1 of the scene alone (``deck.n_cards = 1``, to ``MAX_TIME`` s after its release) against
+and section 10 of the report (:func:`run`) run card 1 of the scene alone
+(``deck.n_cards = 1``, to ``MAX_TIME`` s after its release) against
 
 * ``reserve``: the rest of the deck's front card, held in the hand and pushed back
   (``deck.last_stack = "card"``, the default; card-card contact), what every card of a
@@ -73,27 +74,20 @@ def _check(name: str) -> None:
 @contextmanager
 def backing(name: str) -> Iterator[None]:
     """Make the backing ``name`` for the runs inside (the stand-ins of the module
-    docstring for ``still`` and ``polyline``; nothing for the others)."""
+    docstring for ``still``, ``one-way`` and ``polyline``; nothing for the others), and
+    put back what they replaced."""
     _check(name)
-    saved = []
-    if name in ("still", "one-way"):
-        saved = _still()
-    if name == "one-way":
-        saved += _one_way()
-    elif name == "polyline":
-        cls = world_module.World
-        saved = [(cls, "frozen_stack", cls.__dict__["frozen_stack"])]
-
-        def frozen_stack(self, shape, k, spacing=None):
-            s = self.spacing if spacing is None else spacing
-            q = shape - (k + 1) * s * self.front
-            return Polyline("stack", -1, q, np.zeros_like(q), self.stack_offset,
-                            self.scene.deck.card_friction)
-        cls.frozen_stack = frozen_stack
+    saved: list[tuple[Any, str, Any]] = []
     try:
+        if name in ("still", "one-way"):
+            saved += _still()
+        if name == "one-way":
+            saved += _one_way()
+        if name == "polyline":
+            saved += _polyline()
         yield
     finally:
-        for cls, key, value in saved:
+        for cls, key, value in reversed(saved):
             setattr(cls, key, value)
 
 
@@ -123,6 +117,20 @@ def _one_way() -> list[tuple[Any, str, Any]]:
         return coupling.CardContacts.empty() if a == 1 else detect(a, b, *args, **kwargs)
     saved = [(coupling, "detect", detect)]
     coupling.detect = one_way
+    return saved
+
+
+def _polyline() -> list[tuple[Any, str, Any]]:
+    """The frozen stack a still polyline of the shifted shape; what was replaced."""
+    cls = world_module.World
+    saved = [(cls, "frozen_stack", cls.__dict__["frozen_stack"])]
+
+    def frozen_stack(self, shape, k, spacing=None):
+        s = self.spacing if spacing is None else spacing
+        q = shape - (k + 1) * s * self.front
+        return Polyline("stack", -1, q, np.zeros_like(q), self.stack_offset,
+                        self.scene.deck.card_friction)
+    cls.frozen_stack = frozen_stack
     return saved
 
 
