@@ -25,7 +25,7 @@ def test_the_backings_give_does_not_matter_its_contact_model_does(rows):
     # of the speed apart (0.005 deg at 25 nodes, 0.001 deg at 29)
     assert abs(reserve["ejection_angle_deg"] - still["ejection_angle_deg"]) <= 0.1
     assert reserve["ejection_speed_m_s"] == pytest.approx(still["ejection_speed_m_s"], rel=2e-3)
-    # the rigid fitted curve through the obstacle contact: 18.3 deg lower here (18.0 at 25
+    # the rigid fitted curve through the obstacle contact: 18.3 deg lower here (17.9 at 25
     # nodes, 17.7 at 97: docs/deck/README.md, tenth session), not a discretisation error
     drop = reserve["ejection_angle_deg"] - frozen["ejection_angle_deg"]
     assert 15.0 < drop < 21.0
