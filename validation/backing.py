@@ -238,9 +238,11 @@ def _chart(rows: list[dict[str, Any]], path: Path) -> None:
 def run(section: Section, level: str, tolerances: Tolerances) -> None:
     """Section 10 of the report: the default scene's card 1 against each backing (quick: at
     the scene's resolution; full: :func:`study`'s ladders, with the chart)."""
-    rows = study("default", level, progress=False) if level == "full" else \
-        [run_one(load_scene("default"), name, 25, 1e-4) for name in BACKINGS]
-    at = {r["backing"]: r for r in rows if r["n_nodes"] == 25 and r["release_dt_s"] == 1e-4}
+    scene = load_scene("default")
+    n0, dt0 = scene.model.n_nodes, scene.release.dt
+    rows = study(scene, level, progress=False) if level == "full" else \
+        [run_one(scene, name, n0, dt0) for name in BACKINGS]
+    at = {r["backing"]: r for r in rows if r["n_nodes"] == n0 and r["release_dt_s"] == dt0}
     angle = {k: r["ejection_angle_deg"] for k, r in at.items()}
     section.text.append(
         "Card 1 of the default scene alone, to 20 ms after its release, against what stands "
@@ -248,7 +250,7 @@ def run(section: Section, level: str, tolerances: Tolerances) -> None:
         "what every card of a deck has behind it), the same card kept still, the same card "
         "with card-card contact one way only (its nodes left out), the rigid frozen stack "
         "(the paper's; obstacle contact), the reserve's shape as a still polyline through "
-        "the obstacle contact, and nothing (the thumb alone). At 25 nodes a held card and a "
+        f"the obstacle contact, and nothing (the thumb alone). At {n0} nodes a held card and a "
         f"still one give ejection angles {abs(angle['still'] - angle['reserve']):.3f} deg "
         "apart: the backing's give does not matter. One-way card-card contact gives what the "
         f"obstacle contact gives on the same shape ({abs(angle['one-way'] - angle['polyline']):.2f} "
@@ -266,7 +268,8 @@ def run(section: Section, level: str, tolerances: Tolerances) -> None:
         _chart(rows, path)
         section.add_figure(path, "Card 1's ejection angle and speed against N and release.dt, "
                                  "each backing from its run at the scene's resolution.")
-    section.checks.append(tolerances.check("backing.max_still_against_held_deg", "25 nodes",
+    case = f"{n0} nodes"
+    section.checks.append(tolerances.check("backing.max_still_against_held_deg", case,
                                            abs(angle["still"] - angle["reserve"])))
-    section.checks.append(tolerances.check("backing.max_one_way_against_obstacle_deg", "25 nodes",
+    section.checks.append(tolerances.check("backing.max_one_way_against_obstacle_deg", case,
                                            abs(angle["one-way"] - angle["polyline"])))

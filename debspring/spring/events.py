@@ -50,8 +50,8 @@ class Events:
         interval = self.world.scene.deck.release_interval
         for k in range(1, len(cards)):
             c, prev = cards[k], cards[k - 1]
-            if c.phase == HELD and not c.reserve and prev.phase in (FLIGHT, REST) and not c.awake and \
-                    t >= prev.summary.release_time + interval - 1e-12:
+            if c.phase == HELD and not c.reserve and not c.awake and \
+                    prev.phase in (FLIGHT, REST) and t >= prev.summary.release_time + interval - 1e-12:
                 self.release(c, t)
                 return True
         return False
