@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from . import card_impact_kernel
 from .contact_rows import COMPLIANCE, Rows, _difference, _relative, _row_matrix, make_rows
 
 if TYPE_CHECKING:
@@ -51,9 +52,16 @@ def plastic_reset(velocities: dict[int, Array], weights: dict[int, Array],
         impulse[:] = 0.0
     if not len(contacts):
         return out
+    share = closing_share(dt, closing)
+    compiled = card_impact_kernel.reset(velocities, weights, contacts, positions, thickness, dt,
+                                        fixed, share, COMPLIANCE)
+    if compiled is not None:
+        reset, p = compiled
+        if impulse is not None:
+            impulse[:] = p
+        return reset
     rows = make_rows(contacts, 0.0)
     gap = _relative(contacts, rows, positions) - thickness
-    share = closing_share(dt, closing)
     if share < 1.0:
         gap = np.where(gap < 0.0, share * gap, gap)
     target = -gap / dt
