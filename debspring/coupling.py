@@ -43,7 +43,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import contact_kernels
+from . import contact_kernels, detect_kernel
 # the rows and the joint solve, where the callers of this module have always found them
 from .contact_rows import (COMPLIANCE, Rows, _difference, _relative, _row_matrix,  # noqa: F401
                            card_forces, make_rows, store_forces)
@@ -314,6 +314,11 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     # are looked up (90 pairs a pass of a pile of twenty cards)
     if not np.any(gap < max(-COVERED_DEPTH, -tolerance)):
         return _NONE
+    hit = detect_kernel.join_rules(near, j, t, gap, existing, a, b, max(-COVERED_DEPTH, -tolerance),
+                                   tolerance, COVERED_DEPTH, NODE_TOUCH)
+    if hit is not None:
+        idx = np.flatnonzero(hit)
+        return _joining(a, b, idx, j[idx], t[idx], normal[idx], side[idx]) if idx.size else _NONE
     near[existing.node[(existing.a == a) & (existing.b == b)]] = False
     idx = np.flatnonzero(near)
     if not idx.size:
@@ -326,11 +331,17 @@ def detect(a: int, b: int, q0: dict[int, Array], q1: dict[int, Array], thickness
     # mirrored one only where the other pass's row does not hold it
     held = covered[idx] | _mirrored(a, b, idx, j, t, existing)
     hit = gap < np.where(held, -COVERED_DEPTH, -tolerance)
-    m = int(hit.sum())
-    if not m:
+    if not hit.any():
         return _NONE
+    return _joining(a, b, idx[hit], j[hit], t[hit], normal[hit], side[hit])
+
+
+def _joining(a: int, b: int, nodes: Index, segment: Index, weight: Array, normal: Array,
+             side: Array) -> CardContacts:
+    """New contacts of a's ``nodes`` with b: sticking, fresh, without force yet."""
+    m = len(nodes)
     ones = np.ones(m, np.int64)
-    return CardContacts(a * ones, idx[hit], b * ones, j[hit], t[hit], normal[hit], side[hit],
+    return CardContacts(a * ones, nodes, b * ones, segment, weight, normal, side,
                         np.ones(m, bool), np.ones(m), np.zeros(m), np.zeros(m),
                         np.ones(m, bool), np.zeros(m, np.int64))
 

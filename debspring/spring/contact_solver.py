@@ -19,7 +19,7 @@ from typing import Callable, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import coupling
+from .. import coupling, detect_kernel
 from ..system import System
 from .budget import Scheme
 from .deck import CardState, Trial
@@ -73,6 +73,9 @@ def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
     others = list(moving) + [k for k in fixed if k not in moving]
     if len(others) < 2:
         return []
+    compiled = detect_kernel.box_pairs(moving, positions, margin, fixed)
+    if compiled is not None:
+        return compiled
     q = [positions[k] for k in others]
     if len({len(p) for p in q}) == 1:        # cards of one node count: one reduction
         stack = np.array(q)

@@ -72,12 +72,14 @@ class _SemismoothPasses(Passes):
         pairs = box_pairs(sorted(self.cards), pred, 2.0 * h + CANDIDATE_GAP, self.fixed)
         links = self.links
         for a, b in coupling.may_detect(pairs, self.q0, pred, h, -CANDIDATE_GAP):
-            # detect reads the contacts of the pair alone (either way round): a pile has
-            # many, and a copy of all of them a pair cost more than the detection
-            mine = ((links.a == a) & (links.b == b)) | ((links.a == b) & (links.b == a))
-            existing = links.take(mine)
+            # detect reads the contacts of the pair alone (either way round), as masks on
+            # ``existing``; with those found the other way round this step, the pair's
+            # alone: a pile has many, and a copy of all of them a pair cost more than the
+            # detection
+            existing = links
             if (b, a) in found:
-                existing = existing.join(found[(b, a)])
+                mine = ((links.a == a) & (links.b == b)) | ((links.a == b) & (links.b == a))
+                existing = links.take(mine).join(found[(b, a)])
             new = coupling.detect(a, b, self.q0, pred, h, existing, -CANDIDATE_GAP)
             if len(new):
                 found[(a, b)] = new
