@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import contact_kernels, kernels
+from . import kernels
 
 Array = NDArray[np.float64]
 
