@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kernels
+from . import contact_kernels, kernels
 
 Array = NDArray[np.float64]
 
@@ -100,11 +100,53 @@ def _box_pairs_loop(stack, n_moving, margin, out):
     return count
 
 
+def _pairs_loop(q1s, q0s, pair_a, pair_b, la, lnode, lb, lseg, lweight, thickness,
+                threshold, tolerance, covered_depth, touch, out_i, out_f):
+    """:func:`debspring.coupling.detect` of every pair (pair_a[p] on pair_b[p], rows of the
+    stacks ``q1s``, ``q0s`` (C, N, 2), m), in order, each against the contacts ``l*``
+    (rows of the stacks, -1 for other cards) and those it found for the pair the other
+    way round; the new contacts into ``out_i`` (a, node, b, segment) and ``out_f``
+    (weight, normal x, normal y, side); their number."""
+    n = q1s.shape[1]
+    near, side, gap = np.zeros(n, np.bool_), np.zeros(n), np.zeros(n)
+    segment, weight, normal = np.empty(n, np.int64), np.empty(n), np.zeros((n, 2))
+    hit = np.zeros(n, np.bool_)
+    found = 0
+    for p in range(len(pair_a)):
+        a, b = pair_a[p], pair_b[p]
+        side[:], gap[:], normal[:] = 0.0, 0.0, 0.0
+        contact_kernels._candidates_loop(q1s[a], q0s[a], q1s[b], q0s[b], thickness, near,
+                                         segment, weight, side, normal, gap)
+        deep = False
+        for i in range(n):
+            deep = deep or gap[i] < threshold
+        if not deep:
+            continue
+        own = lnode[(la == a) & (lb == b)]
+        back = np.flatnonzero((la == b) & (lb == a))
+        mine = np.flatnonzero((out_i[:found, 0] == b) & (out_i[:found, 2] == a))
+        back_node = np.concatenate((lnode[back], out_i[mine, 1]))
+        back_segment = np.concatenate((lseg[back], out_i[mine, 3]))
+        back_weight = np.concatenate((lweight[back], out_f[mine, 0]))
+        hit[:] = False
+        _rules_loop(near, segment, weight, gap, own, back_node, back_segment, back_weight,
+                    threshold, tolerance, covered_depth, touch, hit)
+        for i in range(n):
+            if hit[i]:
+                out_i[found, 0], out_i[found, 1], out_i[found, 2] = a, i, b
+                out_i[found, 3] = segment[i]
+                out_f[found, 0], out_f[found, 1], out_f[found, 2] = weight[i], normal[i, 0], normal[i, 1]
+                out_f[found, 3] = side[i]
+                found += 1
+    return found
+
+
 if kernels.COMPILED:
     _covered_loop = kernels.numba.njit(cache=True)(_covered_loop)
     _mirrored_one = kernels.numba.njit(cache=True)(_mirrored_one)
     _rules_loop = kernels.numba.njit(cache=True)(_rules_loop)
     _box_pairs_loop = kernels.numba.njit(cache=True)(_box_pairs_loop)
+    _pairs_loop = kernels.numba.njit(cache=True)(_pairs_loop)
 
 
 def join_rules(near, segment, weight, gap, existing, a: int, b: int, threshold: float,
@@ -139,3 +181,40 @@ def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,
     for x, y in pairs[:count].tolist():
         out += [(others[x], others[y]), (others[y], others[x])]
     return out
+
+
+def candidates(pairs: list[tuple[int, int]], q0: dict[int, Array], q1: dict[int, Array],
+               thickness: float, existing, tolerance: float, covered_depth: float,
+               touch: float):
+    """:func:`debspring.coupling.detect` of every ordered pair of ``pairs`` in one call,
+    each against the ``existing`` contacts and those found the other way round before it
+    (the search of :meth:`debspring.spring.semismooth_contact._SemismoothPasses._candidates`):
+    the new contacts, pair after pair (a CardContacts), or None where numba is absent or
+    the cards differ in node count."""
+    from .coupling import CardContacts
+    if not kernels.COMPILED:
+        return None
+    ids = sorted({k for pair in pairs for k in pair})
+    n = len(q1[ids[0]])
+    if any(len(q1[k]) != n for k in ids):
+        return None
+    at = np.full(max(ids + [int(existing.a.max(initial=0)), int(existing.b.max(initial=0))]) + 1,
+                 -1, np.int64)
+    at[ids] = np.arange(len(ids))
+    pa = np.array([at[a] for a, _ in pairs], np.int64)
+    pb = np.array([at[b] for _, b in pairs], np.int64)
+    out_i = np.empty((len(pairs) * n, 4), np.int64)
+    out_f = np.empty((len(pairs) * n, 4))
+    count = _pairs_loop(np.array([q1[k] for k in ids], dtype=float),
+                        np.array([q0[k] for k in ids], dtype=float), pa, pb,
+                        at[existing.a], existing.node, at[existing.b], existing.segment,
+                        np.ascontiguousarray(existing.weight, dtype=float), float(thickness),
+                        max(-covered_depth, -tolerance), float(tolerance), float(covered_depth),
+                        float(touch), out_i, out_f)
+    ids_arr = np.array(ids, np.int64)
+    i, f = out_i[:count], out_f[:count]
+    m = count
+    return CardContacts(ids_arr[i[:, 0]], i[:, 1].copy(), ids_arr[i[:, 2]], i[:, 3].copy(),
+                        f[:, 0].copy(), f[:, 1:3].copy(), f[:, 3].copy(), np.ones(m, bool),
+                        np.ones(m), np.zeros(m), np.zeros(m), np.ones(m, bool),
+                        np.zeros(m, np.int64))

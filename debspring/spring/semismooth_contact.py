@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import coupling
+from .. import coupling, detect_kernel
 from ..contact_rows import _relative, make_rows
 from ..semismooth import semismooth_solve
 from . import free_flight
@@ -71,6 +71,11 @@ class _SemismoothPasses(Passes):
         found: dict[tuple[int, int], coupling.CardContacts] = {}
         pairs = box_pairs(sorted(self.cards), pred, 2.0 * h + CANDIDATE_GAP, self.fixed)
         links = self.links
+        if pairs:
+            compiled = detect_kernel.candidates(pairs, self.q0, pred, h, links, -CANDIDATE_GAP,
+                                                coupling.COVERED_DEPTH, coupling.NODE_TOUCH)
+            if compiled is not None:
+                return compiled
         for a, b in coupling.may_detect(pairs, self.q0, pred, h, -CANDIDATE_GAP):
             # detect reads the contacts of the pair alone (either way round), as masks on
             # ``existing``; with those found the other way round this step, the pair's
