@@ -43,7 +43,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
-from . import contact_kernels, detect_kernel
+from . import contact_geometry_kernel, contact_kernels, detect_kernel
 # the rows and the joint solve, where the callers of this module have always found them
 from .contact_rows import (COMPLIANCE, Rows, _difference, _relative, _row_matrix,  # noqa: F401
                            card_forces, make_rows, store_forces)
@@ -191,6 +191,10 @@ def refresh(contacts: CardContacts, positions: dict[int, Array],
     if not len(contacts):
         return contacts
     out = CardContacts.concat([contacts])       # a copy
+    if contact_geometry_kernel.refresh(out, positions, thickness):
+        out.fresh[:] = False
+        out.switches[:] = 0
+        return out
     for a, b in set(zip(out.a.tolist(), out.b.tolist())):
         m = np.flatnonzero((out.a == a) & (out.b == b))
         pts = positions[a][out.node[m]]
@@ -379,6 +383,9 @@ def depths(contacts: CardContacts, positions: dict[int, Array], thickness: float
     """The depth (m) by which each contact's node lies inside the other card (m,): its
     exact distance to the other card's node chain against ``thickness`` (negative: clear
     of it; 0 where a card has no positions)."""
+    compiled = contact_geometry_kernel.depths(contacts, positions, thickness)
+    if compiled is not None:
+        return compiled
     out = np.zeros(len(contacts))
     for a, b in set(zip(contacts.a.tolist(), contacts.b.tolist())):
         if a not in positions or b not in positions:
