@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import coupling
+from .. import coupling, detect_kernel
 from ..contact import ContactSet, impact_reset
 from ..errors import ConvergenceError
 from ..system import State
@@ -187,8 +187,15 @@ class Passes:
         # pairs neither of whose cards moved since the last pass have nothing new
         pairs = [(a, b) for a, b in box_pairs(sorted(self.cards), q1, 2.0 * self.s.h_c, self.fixed)
                  if a in dirty or b in dirty]
+        pairs = coupling.may_detect(pairs, self.q0, q1, self.s.h_c)
+        found = detect_kernel.candidates(pairs, self.q0, q1, self.s.h_c, self._known(),
+                                         coupling.JOIN_DEPTH, coupling.COVERED_DEPTH,
+                                         coupling.NODE_TOUCH) if pairs else None
+        if found is not None:
+            self._take_found(found, changed)
+            return
         known = None
-        for a, b in coupling.may_detect(pairs, self.q0, q1, self.s.h_c):
+        for a, b in pairs:
             known = self._known() if known is None else known
             new = coupling.detect(a, b, self.q0, q1, self.s.h_c, known)
             if len(new):
@@ -197,6 +204,21 @@ class Passes:
                 changed.update((a, b))
                 if a in self.sets:
                     self._lift_off_ground(self.sets[a], new)
+
+    def _take_found(self, found: coupling.CardContacts, changed: set[int]) -> None:
+        """Take the new contacts of one compiled search, pair by pair in its order (as the
+        search pair by pair takes them); their cards join ``changed``."""
+        if not len(found):
+            return
+        pair = found.a * (int(max(found.a.max(), found.b.max())) + 1) + found.b
+        starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+        for lo, hi in zip(starts.tolist(), starts[1:].tolist() + [len(found)]):
+            new = found.take(np.arange(lo, hi))
+            a, b = int(new.a[0]), int(new.b[0])
+            self._joined(new)
+            changed.update((a, b))
+            if a in self.sets:
+                self._lift_off_ground(self.sets[a], new)
 
     def _known(self) -> coupling.CardContacts:
         """The contacts a new detection must not repeat."""
