@@ -119,12 +119,19 @@ def _apply(W, n_moving, la, node, lb, seg, t, normal, idx, p_all, out):
             out[c, i, 1] += w[1, 0] * push[c, i, 0] + w[1, 1] * push[c, i, 1]
 
 
+def _relative_loop(field, la, node, lb, seg, t, normal, out):
+    """:func:`_relative` of every contact into ``out`` (m,)."""
+    for r in range(len(la)):
+        out[r] = _relative(field, la, node, lb, seg, t, normal, r)
+
+
 if kernels.COMPILED:
     _terms = kernels.numba.njit(cache=True, inline="always")(_terms)
     _relative = kernels.numba.njit(cache=True)(_relative)
     _delassus = kernels.numba.njit(cache=True)(_delassus)
     _apply = kernels.numba.njit(cache=True)(_apply)
     _reset_loop = kernels.numba.njit(cache=True)(_reset_loop)
+    _relative_loop = kernels.numba.njit(cache=True)(_relative_loop)
 
 
 def reset(velocities: dict[int, Array], weights: dict[int, Array], contacts,
@@ -158,3 +165,27 @@ def reset(velocities: dict[int, Array], weights: dict[int, Array], contacts,
                 np.ascontiguousarray(contacts.normal, dtype=float), float(thickness), float(dt),
                 float(share), float(compliance), out, impulse)
     return {k: out[i] for i, k in enumerate(cards)}, impulse
+
+
+def normal_relative(contacts, fields: dict[int, Array]) -> Array | None:
+    """n . (x_a[i] - (1 - t) x_b[j] - t x_b[j + 1]) of each contact (m,) for the per-node
+    ``fields`` (N, 2) by card (positions: the gaps plus the thickness, m; velocities: the
+    approach, m/s), a card without a field counting as x = 0: the normal rows'
+    :func:`debspring.contact_rows._relative`, compiled; None where numba is absent or the
+    fields differ in node count."""
+    if not kernels.COMPILED:
+        return None
+    named = sorted((set(contacts.a.tolist()) | set(contacts.b.tolist())) & set(fields))
+    if not named or len({len(fields[k]) for k in named}) != 1:
+        return None
+    n = len(fields[named[0]])
+    # two zero rows past the cards for a card without a field (_difference's convention)
+    stack = np.zeros((len(named) + 1, n, 2))
+    stack[:len(named)] = [fields[k] for k in named]
+    at = np.full(max(int(contacts.a.max()), int(contacts.b.max())) + 1, len(named), np.int64)
+    at[named] = np.arange(len(named))
+    out = np.empty(len(contacts))
+    _relative_loop(stack, at[contacts.a], contacts.node, at[contacts.b], contacts.segment,
+                   np.ascontiguousarray(contacts.weight, dtype=float),
+                   np.ascontiguousarray(contacts.normal, dtype=float), out)
+    return out

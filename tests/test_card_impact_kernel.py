@@ -69,3 +69,16 @@ def test_reset_velocities_and_impulses_match_the_numpy_form(calls):
             assert not p.any()
     assert impulsive > 0        # some calls did push the cards
 
+
+
+def test_normal_rates_are_the_numpy_forms(calls):
+    """The candidates' gaps and approach speeds (their normal rows' rates) bit for bit,
+    with a card that has no field counting as still, as contact_rows._relative has it
+    (measured: the default scene the same to the last bit with them)."""
+    from debspring.contact_rows import _relative, make_rows
+    for velocities, weights, contacts, positions, *_ in calls:
+        rows = make_rows(contacts, 0.0)
+        some = {k: velocities[k] for k in sorted(velocities)[:1]}     # one card moving
+        for fields in (positions, velocities, some):
+            got = card_impact_kernel.normal_relative(contacts, fields)
+            assert np.array_equal(got, _relative(contacts, rows, fields))

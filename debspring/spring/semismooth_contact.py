@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import coupling, detect_kernel
+from .. import card_impact_kernel, coupling, detect_kernel
 from ..contact_rows import _relative, make_rows
 from ..semismooth import semismooth_solve
 from . import free_flight
@@ -100,10 +100,13 @@ class _SemismoothPasses(Passes):
         # yet: an impulse closing its depth at the step's start would push the cards
         # apart, and give them energy (1.5e-6 J in a step of 16 us on the suit); its row
         # closes the depth over the step if the solve takes it
-        rows = make_rows(cands, 0.0)
-        gap = _relative(cands, rows, self.q0) - self.s.h_c
         v = {**self.still_v, **{k: self.starts[k] for k in dirty}}
-        approach = _relative(cands, rows, v)
+        gap, approach = card_impact_kernel.normal_relative(cands, self.q0), \
+            card_impact_kernel.normal_relative(cands, v)
+        if gap is None or approach is None:
+            rows = make_rows(cands, 0.0)
+            gap, approach = _relative(cands, rows, self.q0), _relative(cands, rows, v)
+        gap = gap - self.s.h_c
         return own.join(cands.take((approach * self.dt + gap < 0.0) & (gap > 0.0)))
 
     def _solve_components(self, problems: dict) -> None:
