@@ -14,6 +14,9 @@ pairs an integrator with the quadrature under which its books close:
   1/2 m |v1 - v0|^2 + (grad U(q1) . dq - dU) (Hairer, Lubich & Wanner 2006, ch. VII);
 * invariant Euler (:mod:`debspring.invariant_euler`): the same, with the stretching's
   share of grad U(q1) . dq taken as the scheme's force does, sum U'(s1) (s1 - s0).
+
+A step's books and its checks' energy terms take one compiled call each where numba is
+available (:mod:`.books_kernel`); the NumPy code here is their reference.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from ..forces import ViscousDamping
 from ..integrators import Integrator
 from ..invariant_euler import stretch_work
 from ..system import State, System
+from . import books_kernel
 from .deck import CardState, Trial
 from .results import Budget
 from ..contact import tangent_of
@@ -79,6 +83,18 @@ class Books:
         self.masses = world.beam.masses        # a property that computes them: once
         self.model = world.scene.model
         self._recent: list[tuple[Array, Array, float]] = []
+        self._consts: Array | None = None      # books_kernel.pack's, at the first use
+        self._hand_rows: dict = {}
+
+    def _constants(self) -> Array:
+        """The world's constants as the compiled books take them (:func:`.books_kernel.pack`)."""
+        if self._consts is None:
+            flight = getattr(self.world.scene, "flight", None)
+            self._consts = books_kernel.pack(
+                self.beam, self.model, getattr(self.world, "drag", None),
+                0.0 if flight is None else flight.gravity,
+                0.0 if flight is None else flight.ground_height)
+        return self._consts
 
     def _elastic(self, q: Array) -> float:
         """The beam's elastic energy at ``q`` (N, 2), J, remembered for the last few
@@ -110,6 +126,8 @@ class Books:
         it negative, and the step is then too long. With ``invariant`` (invariant Euler)
         the stretching's share is non-negative for any step, and only bending can make
         the term negative."""
+        if books_kernel.available():
+            return books_kernel.curvature(self._constants(), q0, q1, invariant)
         if not invariant:
             at_end = self.beam.evaluate(q1, False)
             du = self._remember(q1, at_end.energy) - self._elastic(q0)
@@ -125,6 +143,9 @@ class Books:
                 trial: Trial | None = None, curvature: float | None = None) -> None:
         """Add the step's work of every force to ``budget`` and refresh its energies
         (``curvature``: the step's :meth:`curvature_term`, where already computed)."""
+        if books_kernel.available() and system.beam is self.beam:   # the packed masses
+            return self._account_compiled(budget, system, s0, s1, v_start, reaction, dt, scheme,
+                                          hand_forces, trial, curvature)
         t, q, v = scheme.point(s0, s1, v_start)
         m = system.masses
         if not scheme.midpoint:
@@ -150,6 +171,60 @@ class Books:
         else:
             self._contacts(budget, trial, reaction, dt, v, work)
         self.energies(budget, s1)
+
+    def _account_compiled(self, budget: Budget, system: System, s0: State, s1: State,
+                          v_start: Array, reaction: Array, dt: float, scheme: Scheme,
+                          hand_forces, trial: Trial | None, curvature: float | None) -> None:
+        """:meth:`account` in one compiled call (:func:`.books_kernel.account`)."""
+        midpoint = scheme.midpoint
+        if not midpoint and curvature is None:
+            curvature = self.curvature_term(s0.positions, s1.positions, scheme.invariant)
+        t = 0.5 * (s0.t + s1.t) if midpoint else s1.t
+        m = system.masses
+        hands, others = books_kernel.hand_terms(
+            hand_forces, t, lambda: (*scheme.point(s0, s1, v_start), m), self._hand_rows)
+        rate = 0.0
+        for f in system.forces:
+            if isinstance(f, ViscousDamping):
+                rate += f.rate
+        held = friction_forces = None
+        if trial is not None:
+            ow = trial.obstacle_work or Books.obstacle_work(
+                trial, reaction, dt, scheme.point(s0, s1, v_start)[2])
+            held, friction_forces = ow[2], list(trial.friction_force.values())
+        numerical, hand, drag, damping, friction, kinetic, elastic, gravitational = \
+            books_kernel.account(self._constants(), s0.positions, s1.positions, v_start,
+                                 s1.velocities, reaction, held, dt, midpoint,
+                                 0.0 if midpoint else curvature, hands, others, rate,
+                                 friction_forces)
+        if not midpoint:
+            budget.numerical += numerical
+        budget.hand += hand
+        budget.drag += drag
+        budget.damping += damping
+        if trial is not None:
+            budget.contact -= ow[0]
+            budget.friction -= ow[1]
+            budget.friction -= friction
+            budget.contact -= trial.reset_normal
+        budget.kinetic, budget.elastic, budget.gravitational = kinetic, elastic, gravitational
+
+    def step_terms(self, card: CardState, trial: Trial, dt: float) -> tuple[float | None, float]:
+        """The energy terms of the acceptance checks of ``card``'s step ``trial`` of ``dt``
+        (s): its :meth:`curvature_term` (None for the midpoint scheme) and what the
+        obstacles give it (:meth:`obstacle_gain`), J; sets ``trial.obstacle_work``."""
+        scheme, s0, s1 = trial.scheme, card.state, trial.state
+        if books_kernel.available():
+            curv, trial.obstacle_work, given = books_kernel.checks(
+                self._constants(), s0.positions, s1.positions, s0.velocities, trial.v_start,
+                s1.velocities, trial.impulse, trial.reaction, dt, scheme.midpoint,
+                scheme.invariant, trial.contacts)
+            return (None if scheme.midpoint else curv), given
+        curv = None if scheme.midpoint else self.curvature_term(s0.positions, s1.positions,
+                                                                 scheme.invariant)
+        _, _, v = scheme.point(s0, s1, trial.v_start)
+        trial.obstacle_work = Books.obstacle_work(trial, trial.reaction, dt, v)
+        return curv, Books.obstacle_gain(trial, s0.velocities, dt, self.masses)
 
     @staticmethod
     def _contacts(budget: Budget, trial: Trial, reaction: Array, dt: float, v: Array,

@@ -185,10 +185,10 @@ class ClusterStep:
                                        time=t, dt=dt, residual=float("inf"))
             self.deck.stats["unresolved"] += 1
         self._check_crossing(moving, q0, q1, fixed, dt, last)
-        curvature = {c.index: self.books.curvature_term(c.state.positions,
-                                                         out.trials[c.index].state.positions,
-                                                         out.trials[c.index].scheme.invariant)
-                     for c in moving if not out.trials[c.index].scheme.midpoint}
+        # each card's curvature term and obstacles' gain in one call (the books' kernel),
+        # judged in the checks' order below
+        terms = {c.index: self.books.step_terms(c, out.trials[c.index], dt) for c in moving}
+        curvature = {k: term for k, (term, _) in terms.items() if term is not None}
         forced = False
         for k, term in curvature.items():
             if term < -IE_ENERGY_SLACK:
@@ -204,10 +204,7 @@ class ClusterStep:
                                        time=t, dt=dt, residual=made)
             forced = True
         for c in moving:
-            tr = out.trials[c.index]
-            _, _, v = tr.scheme.point(c.state, tr.state, tr.v_start)
-            tr.obstacle_work = self.books.obstacle_work(tr, tr.reaction, dt, v)
-            given = self.books.obstacle_gain(tr, c.state.velocities, dt, self.world.beam.masses)
+            given = terms[c.index][1]
             if given > OBSTACLE_ENERGY_SLACK:
                 if not last:
                     raise ConvergenceError(f"the obstacles give a card {given:.3g} J in a step",
