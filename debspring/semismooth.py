@@ -25,6 +25,11 @@ joint Newton step of :mod:`debspring.joint_solve`, and it has converged once the
 set no longer changes and the pieces' residuals are at their tolerances. A contact that
 switched MAX_SWITCHES times keeps its last state (the passes of the active-set solver
 cap switches the same way), so the iterations end.
+
+Where numba is present the whole solve, its set-up included, runs in one compiled call
+(:mod:`debspring.semismooth_setup_kernel`, with the iterations of
+:mod:`debspring.semismooth_kernel`); the Python set-up and iterations here are the
+reference (``semismooth_kernel.ENABLED = False``).
 """
 
 from __future__ import annotations
@@ -35,7 +40,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from . import newton, semismooth_kernel
+from . import newton, semismooth_kernel, semismooth_setup_kernel
+from .card_impact import closing_share
 from .contact import CONE_TOLERANCE, tangent_of
 from .contact_rows import Rows, _RowPattern
 from .integrators import StepProblem
@@ -202,13 +208,23 @@ def semismooth_solve(problems: dict[int, StepProblem], contacts: CardContacts, f
     fixed = fixed or {}
     m = len(contacts)
     cards = sorted(problems)
-    rates = _Rates(problems, contacts, thickness, fixed, closing, compliance)
     pinned = np.zeros(m, bool) if pinned is None else pinned
+    start = start or {}
+    x = {k: start[k] if k in start else problems[k].x0 for k in cards}
+    compiled = semismooth_setup_kernel.solve(
+        problems, contacts, friction, thickness, compliance, active, x, start, fixed,
+        closing_share(problems[cards[0]].dt, closing), pinned,
+        (MAX_ITERATIONS, MAX_SWITCHES, CONE_TOLERANCE, COMPLIANCE))
+    if compiled is not None:     # set-up and iterations compiled, the Python solve's steps
+        if not compiled[0]:
+            return None
+        iterations, *state, normal, tangential = compiled[1:]
+        return SemismoothSolution(x, *state, normal, tangential, iterations)
+    rates = _Rates(problems, contacts, thickness, fixed, closing, compliance)
     state = _State(active | pinned, contacts.stick & active & (friction > 0.0), contacts.slip.copy(),
                    np.where(active, np.maximum(contacts.force_n, 0.0), 0.0),
                    np.where(active & contacts.stick, contacts.force_t, 0.0))
-    start = start or {}
-    x = {k: np.array(start[k] if k in start else problems[k].x0, float) for k in cards}
+    x = {k: np.array(x[k], float) for k in cards}
     tol = {k: problems[k].cold_tolerance() for k in start}
     compiled = semismooth_kernel.iterate(problems, cards, rates, state, x, tol, friction, pinned,
                                          MAX_ITERATIONS, MAX_SWITCHES, CONE_TOLERANCE,

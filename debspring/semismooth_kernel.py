@@ -10,8 +10,9 @@ complementarity functions and the rows of its piece (:mod:`.active_set_kernel`),
 card's residual with its contact forces (:func:`debspring.newton_kernel._evaluate`), the
 joint Newton step through the cards' band Jacobians and the multipliers' Schur complement
 (Wriggers 2006, sec. 6.3; :func:`_newton_step`), and the rows' stiffness rho. The set-up
-(the candidate rows, their targets and softness) and the result stay in
-:mod:`debspring.semismooth`. The products go through SciPy's BLAS where the Python loop
+(the candidate rows, their targets and softness) is compiled in
+:mod:`debspring.semismooth_setup_kernel`, whose one call runs it and these iterations;
+:func:`iterate` runs them after the Python set-up of :mod:`debspring.semismooth`. The products go through SciPy's BLAS where the Python loop
 used NumPy's, two builds whose kernels differ in the last bit of about one sum in fifty:
 the outcomes, iteration counts and active sets are the Python loop's, the iterates agree
 to round-off (``tests/test_semismooth_kernel.py`` has the figures).
