@@ -4,7 +4,7 @@ import csv
 
 import pytest
 
-from debspring import coupling, load_scene
+from debspring import coupling, detect_kernel, load_scene
 from debspring.spring.sleeping import Sleeping
 from debspring.spring.world import World
 from validation import backing
@@ -43,7 +43,8 @@ def test_one_way_card_contact_is_the_obstacle_contact(rows):
 
 def test_stand_ins_are_put_back_and_names_checked(tmp_path):
     def now():
-        return Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack, coupling.detect
+        return (Sleeping.asleep_near, Sleeping.wake_held, World.frozen_stack, coupling.detect,
+                detect_kernel.candidates)
     before = now()
     for name in ("still", "one-way", "polyline"):
         with backing.backing(name):

@@ -27,7 +27,8 @@ table; ``docs/deck/README.md`` (tenth session) reads the full study.
 ``still``, ``one-way`` and ``polyline`` are not scene options: they are made here, for the
 length of a run, by standing in for :meth:`debspring.spring.sleeping.Sleeping.asleep_near`
 (the reserve becomes a still contact partner and is never woken), for
-:func:`debspring.coupling.detect` (no new contact of the reserve's nodes) and for
+:func:`debspring.coupling.detect` and :func:`debspring.detect_kernel.candidates` (no new
+contact of the reserve's nodes) and for
 :meth:`debspring.spring.world.World.frozen_stack` (a :class:`debspring.obstacles.Polyline`
 of the shifted shape in place of the fitted curve).
 """
@@ -44,7 +45,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from debspring import Scene, card_spring, load_scene
-from debspring import coupling
+from debspring import coupling, detect_kernel
 from debspring.contact import Polyline
 from debspring.spring import sleeping as sleeping_module
 from debspring.spring import world as world_module
@@ -111,12 +112,17 @@ def _still() -> list[tuple[Any, str, Any]]:
 def _one_way() -> list[tuple[Any, str, Any]]:
     """No new card-card contact of the reserve's nodes (card 1: :func:`run_one` deals one
     card); what was replaced."""
-    detect = coupling.detect
+    detect, search = coupling.detect, detect_kernel.candidates
 
     def one_way(a, b, *args, **kwargs):
         return coupling.CardContacts.empty() if a == 1 else detect(a, b, *args, **kwargs)
-    saved = [(coupling, "detect", detect)]
-    coupling.detect = one_way
+
+    def one_way_search(pairs, *args):
+        # the compiled search of the steps' candidates and the passes' new contacts
+        mine = [(a, b) for a, b in pairs if a != 1]
+        return search(mine, *args) if mine else coupling.CardContacts.empty()
+    saved = [(coupling, "detect", detect), (detect_kernel, "candidates", search)]
+    coupling.detect, detect_kernel.candidates = one_way, one_way_search
     return saved
 
 
