@@ -29,6 +29,15 @@ The rules themselves are in :mod:`debspring.contact_rules` (the mixin ContactSet
 them from), the geometry they ask (closest points, normals, gaps) in
 :mod:`debspring.obstacles`, the friction forces in :mod:`debspring.friction`; all are
 importable from here too, where their callers have always found them.
+
+Compiled. The rules, the mass modification, the plastic reset, the split of the reaction
+and the step's refresh run as two compiled kernels a call
+(:mod:`debspring.contact_set_kernel`, :mod:`debspring.contact_mass_kernel`) on the bank
+of arrays where a set keeps its states (:mod:`debspring.contact_bank`), where numba is
+installed; the NumPy code here and in :mod:`debspring.contact_rules` is their reference
+(``DEBSPRING_KERNELS=numpy`` or ``contact_set_kernel.ENABLED = False``), which they match
+to the bit on the scenes (tests/test_contact_set_kernel.py). The frozen stack's closest
+points stay in Python.
 """
 
 from __future__ import annotations
@@ -38,7 +47,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from . import contact_set_kernel
 from .constraints import Constraints
+from .contact_bank import ContactBank, state_view
 # the modes, tolerances and rules, where the callers of this module have always found them
 from .contact_rules import (CONE_TOLERANCE, CONTACT, FREE, MAX_SWITCHES, STICK,  # noqa: F401
                             ActiveSetRules, Update)
@@ -61,6 +72,9 @@ class NodeContacts:
     ``surface_velocity`` (N, 2) m/s; ``segment`` and ``weight`` (N,) the closest point on
     a polyline obstacle; ``slip`` (N,) +-1, the direction along the tangent of the
     friction force on a sliding node (exact Coulomb law).
+
+    The states of a :class:`ContactSet` are views of its bank's rows
+    (:mod:`debspring.contact_bank`), made on first use: write them in place.
     """
 
     mode: NDArray[np.int8]
@@ -78,6 +92,15 @@ class NodeContacts:
         return cls(np.zeros(n, np.int8), np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(n),
                    np.zeros((n, 2)), np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
 
+    def __getattr__(self, name: str):
+        # only for a missing attribute: a bank's state makes its arrays on first use
+        d = self.__dict__
+        view = state_view(name, d["_bank_of"]) if "_bank_of" in d else None
+        if view is None:
+            raise AttributeError(name)
+        d[name] = view
+        return view
+
     @property
     def active(self) -> NDArray[np.bool_]:
         return self.mode != FREE
@@ -90,7 +113,7 @@ class NodeContacts:
 
 
 @dataclass
-class ContactSet(ActiveSetRules):
+class ContactSet(ActiveSetRules, ContactBank):
     """The active contacts of one card (N nodes) with every obstacle, by obstacle key.
 
     Parameters
@@ -106,23 +129,45 @@ class ContactSet(ActiveSetRules):
     n_nodes: int
     stick_speed: float = 1e-4
     join_tolerance: float = 1e-12
+    # the states are views of the bank's rows (debspring.contact_bank), which holds the
+    # per-step memory of the rules and, per obstacle, the sliding nodes whose friction the
+    # solve carries (set by constraints, read by friction and _stick_slip) too
     states: dict[str, NodeContacts] = field(default_factory=dict)
-    #: per obstacle key, the sliding nodes whose friction the solve carries (set by
-    #: :meth:`constraints`, read by :meth:`friction` and :meth:`_stick_slip`)
-    _implicit: dict[str, NDArray[np.bool_]] = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._begun = False
+        self._rebuild()
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_desc", None)        # the obstacles' descriptions: made again on use
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        # a copied or unpickled set: its states' arrays are no longer the bank's views
+        self.__dict__.update(state)
+        self._rebuild()
 
     def copy(self) -> "ContactSet":
         """An independent copy (without the iteration memory of :meth:`begin_step`)."""
-        return ContactSet(self.n_nodes, self.stick_speed, self.join_tolerance,
-                          {k: v.copy() for k, v in self.states.items()})
+        self._bank()
+        c = ContactSet.__new__(ContactSet)
+        c.n_nodes, c.stick_speed = self.n_nodes, self.stick_speed
+        c.join_tolerance = self.join_tolerance
+        self._copy_bank(c, NodeContacts)
+        return c
 
     def state(self, key: str) -> NodeContacts:
         if key not in self.states:
             self.states[key] = NodeContacts.empty(self.n_nodes)
+            self._rebuild()
         return self.states[key]
 
     def any_active(self, keys=None) -> bool:
         # mode is FREE (0) where a node is free: its any() is the active mask's
+        if keys is None:
+            self._bank()
+            return bool(self._mode.any())
         return any(s.mode.any() for k, s in self.states.items() if keys is None or k in keys)
 
     def drop(self, keys) -> None:
@@ -130,13 +175,20 @@ class ContactSet(ActiveSetRules):
         for k in list(self.states):
             if k in keys:
                 del self.states[k]
+        self._bank()
 
     # -- the step's constraints --------------------------------------------------------
     def prepare(self, obstacles: dict[str, Obstacle], q0: Array, dt: float) -> None:
         """Refresh normals and prescribed normal velocities of active nodes for a step of
         ``dt`` (s) from ``q0`` (N, 2): end exactly on the contact curve of the obstacle as
         it is now (its closest point from q0), v_n = -gap(q0) / dt."""
-        for key, st in self.states.items():
+        self._bank()
+        if not self._mode.any():      # nothing held: nothing to refresh
+            return
+        rows = self._prepare_compiled(obstacles, q0, dt) if contact_set_kernel.available() \
+            else range(len(self._keys))
+        for r in rows:
+            key, st = self._keys[r], self.states[self._keys[r]]
             act = st.active
             if not act.any() or key not in obstacles:
                 continue
@@ -185,8 +237,14 @@ class ContactSet(ActiveSetRules):
         the solve itself (:meth:`Constraints.slide_with_friction`); :meth:`friction` then
         leaves it out, and its load is not lagged by a pass. Without active contacts the
         result is ``base`` itself (read, never written, by the step)."""
+        self._bank()
+        if contact_set_kernel.available() and base.dim == 2:
+            if not self._mode.any():
+                self._bb[:, :, contact_set_kernel.B_IMPLICIT] = 0
+                return base
+            return self._constraints_compiled(base, obstacles)
         nodes, dirs, vals, _ = self.rows()
-        self._implicit = {}
+        self._bb[:, :, contact_set_kernel.B_IMPLICIT] = 0
         if not nodes.size:
             return base
         out = base.copy()
@@ -222,13 +280,14 @@ class ContactSet(ActiveSetRules):
             idx = np.flatnonzero(mask)
             n = st.normal[idx]
             out.slide_with_friction(idx, n, obs.friction * st.slip[idx, None] * tangent_of(n))
-            self._implicit[key] = mask
+            self._bb[self._row(key), :, contact_set_kernel.B_IMPLICIT] = mask
 
     def friction(self, obstacles: dict[str, Obstacle],
                  start: Array | None = None) -> dict:
         """The friction force of every obstacle with friction and nodes in contact
         (``start``: the step's start velocities, for the midpoint rule)."""
         out = {}
+        self._bank()
         for key, st in self.states.items():
             obs = obstacles.get(key)
             if obs is None or obs.friction <= 0.0 or not st.mode.any():
@@ -237,9 +296,7 @@ class ContactSet(ActiveSetRules):
                 # sliding nodes: mu R_n along their slip direction (sticking ones are rows;
                 # those that carry it in the solve, see constraints, are left out)
                 sliding = st.mode == CONTACT
-                implicit = self._implicit.get(key)
-                if implicit is not None:
-                    sliding = sliding & ~implicit
+                sliding = sliding & ~self._memory(key, contact_set_kernel.B_IMPLICIT)
                 load = np.where(sliding, obs.friction * np.maximum(st.normal_force, 0.0), 0.0)
                 if sliding.any():
                     out[key] = SlipFriction((load * st.slip)[:, None] * tangent_of(st.normal))
@@ -254,6 +311,10 @@ class ContactSet(ActiveSetRules):
     def split_reaction(self, reaction: Array) -> dict[str, tuple[Array, Array]]:
         """The reaction (N, 2) of the trial step shared among the active contacts of each
         node: per obstacle key the normal and tangential components (N,) along n and t."""
+        self._bank()
+        if contact_set_kernel.available():
+            parts = self._split_compiled(reaction)
+            return {k: (parts[r, 0], parts[r, 1]) for r, k in enumerate(self._keys)}
         out = {k: (np.zeros(self.n_nodes), np.zeros(self.n_nodes)) for k in self.states}
         active = {k: st.active for k, st in self.states.items() if st.mode.any()}
         if not active:              # a card in the air: nothing to share
@@ -287,9 +348,17 @@ def impact_reset(v0: Array, contacts: ContactSet, masses: Array,
     Returns (velocities (N, 2), kinetic energy change J).
     """
     v = np.array(v0, float)
+    ke = lambda w: 0.5 * float(np.einsum("n,na,na->", masses, w, w))
+    contacts._bank()
+    if contact_set_kernel.available():
+        if not contacts._mode.any():
+            return v, 0.0
+        start = v.copy()
+        if not contacts._impact_compiled(v, obstacles):
+            return v, 0.0
+        return v, ke(v) - ke(start)
     if not contacts.any_active(obstacles):
         return v, 0.0
-    ke = lambda w: 0.5 * float(np.einsum("n,na,na->", masses, w, w))
     e0 = ke(v)
     for key, st in contacts.states.items():
         act = np.flatnonzero(st.active)

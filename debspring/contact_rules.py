@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from . import contact_set_kernel
 from .obstacles import Obstacle, PolynomialCurve, Proximity, tangent_of
 
 if TYPE_CHECKING:
@@ -34,6 +35,10 @@ MAX_SWITCHES = 2
 #: a stop within the step) otherwise flips between stick and slip on round-off, a pass of
 #: the active set each time; 1e-3 of the friction force is far below what the tests see.
 CONE_TOLERANCE = 1e-3
+# the compiled rules hold the same constants
+assert (contact_set_kernel._FREE, contact_set_kernel._CONTACT, contact_set_kernel._STICK,
+        contact_set_kernel._MAX_SWITCHES, contact_set_kernel._CONE) == \
+    (FREE, CONTACT, STICK, MAX_SWITCHES, CONE_TOLERANCE)
 
 
 @dataclass(frozen=True)
@@ -55,14 +60,16 @@ class Update:
 class ActiveSetRules:
     """The join / leave / stick-slip rules of :class:`~debspring.contact.ContactSet` (a
     mixin: it uses the set's ``states``, ``n_nodes``, ``stick_speed``,
-    ``join_tolerance``, ``_implicit``, :meth:`state` and :meth:`split_reaction`)."""
+    ``join_tolerance``, its bank's per-step memory (:mod:`debspring.contact_bank`),
+    :meth:`state` and :meth:`split_reaction`). Compiled by
+    :mod:`debspring.contact_set_kernel` where it is available; this is the reference."""
 
     def begin_step(self) -> None:
         """Start a step's active-set iterations: within one step a node that joined may not
         leave again, so the iterations end in at most a few passes."""
-        self._joined = {k: np.zeros(self.n_nodes, bool) for k in self.states}
-        self._let_go = {k: np.zeros(self.n_nodes, bool) for k in self.states}
-        self._switches = {k: np.zeros(self.n_nodes, np.int64) for k in self.states}
+        self._bank()
+        self._bb[:, :, :contact_set_kernel.B_IMPLICIT] = 0     # joined, let go, switches
+        self._begun = True
 
     def update(self, obstacles: dict[str, Obstacle], q0: Array, v0: Array, q1: Array,
                v1: Array, reaction: Array, dt: float, v_mean: Array | None = None) -> Update:
@@ -72,63 +79,74 @@ class ActiveSetRules:
         refreshes the friction loads R_n and slip speeds s from ``v_mean`` (the scheme's
         velocity over the step, default v1) and reports their largest relative change."""
         v_mean = v1 if v_mean is None else v_mean
-        joined = left = 0
-        counts = [0, 0, 0.0]         # stuck, slipped, largest friction change
+        self._bank()
         # a _leave reads them, only for an obstacle that holds nodes at the start: a card
         # with none (in the air) skips the split
-        parts = self.split_reaction(reaction) if self.any_active() else {}
-        if not hasattr(self, "_joined"):
+        compiled = contact_set_kernel.available()
+        parts = self.split_reaction(reaction) if not compiled and self.any_active() else {}
+        if not self._begun:
             self.begin_step()
+        for key in obstacles:        # every obstacle's state, in the obstacles' order
+            self.state(key)
+        if compiled:
+            return Update(*self._update_compiled(obstacles, q0, v0, q1, v_mean, reaction, dt))
+        counts = [0, 0, 0, 0, 0.0]   # joined, left, stuck, slipped, largest friction change
         for key, obs in obstacles.items():
-            st = self.state(key)
-            was_joined = _memory(self._joined, key, self.n_nodes, bool)
-            act = st.active
-            if act.any():
-                leave = self._leave(key, st, obs, act, was_joined, parts, v_mean, counts)
-                left += int(leave.sum())
-                free = np.flatnonzero(~st.active & ~leave)
-            else:                    # nothing held, nothing to leave
-                if obs.clear_of(q1, self.join_tolerance):
-                    continue         # and nothing to join
-                free = np.arange(self.n_nodes)
-            # join: a free node whose end-of-step position penetrates
-            if free.size and not obs.clear_of(q1[free], self.join_tolerance):
-                # only penetration matters here: the stack may skip nodes surely clear of it
-                prox = obs.query(q1[free], far=0.0) if isinstance(obs, PolynomialCurve) \
-                    else obs.query(q1[free])
-                pen = prox.inside & (prox.gap < -self.join_tolerance)
-                idx = free[pen]
-                if idx.size:
-                    self._join(st, obs, idx, q0, v0, prox, pen, dt)
-                    was_joined[idx] = True
-                    joined += int(idx.size)
-            # an active node that left the obstacle's extent (slid off the thumb tip)
-            actn = np.flatnonzero(st.active)
-            if actn.size:
-                off = actn[~obs.applies(q1[actn])]
-                st.mode[off] = FREE
-                left += int(off.size)
-        return Update(joined, left, counts[0], counts[1], counts[2])
+            self._apply_rules(key, obs, parts, q0, v0, q1, v_mean, dt, counts)
+        return Update(*counts)
+
+    def _apply_rules(self, key: str, obs: Obstacle, parts: dict, q0: Array, v0: Array,
+                     q1: Array, v_mean: Array, dt: float, counts: list) -> None:
+        """The rules of :meth:`update` for one obstacle; ``counts`` (joined, left, stuck,
+        slipped, largest friction change) are added to in place."""
+        st = self.states[key]
+        was_joined = self._memory(key, contact_set_kernel.B_JOINED)
+        act = st.active
+        if act.any():
+            leave = self._leave(key, st, obs, act, was_joined, parts, v_mean, counts)
+            counts[1] += int(leave.sum())
+            free = np.flatnonzero(~st.active & ~leave)
+        else:                    # nothing held, nothing to leave
+            if obs.clear_of(q1, self.join_tolerance):
+                return           # and nothing to join
+            free = np.arange(self.n_nodes)
+        # join: a free node whose end-of-step position penetrates
+        if free.size and not obs.clear_of(q1[free], self.join_tolerance):
+            # only penetration matters here: the stack may skip nodes surely clear of it
+            prox = obs.query(q1[free], far=0.0) if isinstance(obs, PolynomialCurve) \
+                else obs.query(q1[free])
+            pen = prox.inside & (prox.gap < -self.join_tolerance)
+            idx = free[pen]
+            if idx.size:
+                self._join(st, obs, idx, q0, v0, prox, pen, dt)
+                was_joined[idx] = True
+                counts[0] += int(idx.size)
+        # an active node that left the obstacle's extent (slid off the thumb tip)
+        actn = np.flatnonzero(st.active)
+        if actn.size:
+            off = actn[~obs.applies(q1[actn])]
+            st.mode[off] = FREE
+            counts[1] += int(off.size)
 
     def _leave(self, key: str, st: NodeContacts, obs: Obstacle, act, was_joined, parts,
                v_mean: Array, counts: list) -> NDArray[np.bool_]:
         """The leave rule and the friction loads of the active nodes ``act`` of one
-        obstacle (:meth:`update`); returns the nodes that leave. ``counts`` (stuck,
-        slipped, largest relative friction change) are added to in place."""
+        obstacle (:meth:`update`); returns the nodes that leave. ``counts`` (joined, left,
+        stuck, slipped, largest relative friction change) are added to in place."""
         rn = parts.get(key, (np.zeros(self.n_nodes), None))[0]
         # leave: the reaction along n turned tensile (paper Alg. 1, second loop)
         # a node that joined in this step and is pulled (its neighbours stopped it short
         # of the surface) leaves once; if it penetrates again it stays for the step
-        let_go = _memory(self._let_go, key, self.n_nodes, bool)
+        let_go = self._memory(key, contact_set_kernel.B_LET_GO)
         leave = act & (rn < 0.0) & (~was_joined | ~let_go)
         let_go |= leave & was_joined
         keep = act & ~leave
-        change = counts[2]
+        change = counts[4]
         if obs.stick_slip and obs.friction > 0.0:
             rt = parts.get(key, (None, np.zeros(self.n_nodes)))[1]
             stuck, slipped, change = self._stick_slip(key, st, obs, keep, rn, rt, v_mean, change)
-            counts[0] += stuck
-            counts[1] += slipped
+            counts[2] += stuck
+            counts[3] += slipped
         elif keep.any() and obs.friction > 0.0:
             old = st.normal_force[keep]
             new = np.maximum(rn[keep], 0.0)
@@ -140,7 +158,7 @@ class ActiveSetRules:
             weight = new / scale     # nodes that carry load decide
             change = max(change, float(np.max(weight * np.abs(s_new - st.speed[keep]) / s_new)))
             st.speed[keep] = s_new
-        counts[2] = change
+        counts[4] = change
         st.normal_force[act] = np.maximum(rn[act], 0.0)
         st.mode[leave] = FREE
         return leave
@@ -154,7 +172,7 @@ class ActiveSetRules:
         (see :meth:`constraints`) it is lagged by one pass, and the passes go on until it
         settles."""
         mu = obs.friction
-        switches = _memory(self._switches, key, self.n_nodes, np.int64)
+        switches = self._bb[self._row(key), :, contact_set_kernel.B_SWITCHES]
         may = keep & (switches < MAX_SWITCHES)
         limit = mu * np.maximum(rn, 0.0) * (1.0 + CONE_TOLERANCE)
         to_slip = may & (st.mode == STICK) & (np.abs(rt) > limit)
@@ -165,8 +183,7 @@ class ActiveSetRules:
         st.mode[to_stick] = STICK
         switches[to_slip | to_stick] += 1
         sliding = keep & (st.mode == CONTACT)
-        implicit = self._implicit.get(key)
-        lagged = sliding if implicit is None else sliding & ~implicit
+        lagged = sliding & ~self._memory(key, contact_set_kernel.B_IMPLICIT)
         if lagged.any():
             old, new = st.normal_force[lagged], np.maximum(rn[lagged], 0.0)
             scale = max(float(np.max(new)), 1e-12)
@@ -192,12 +209,3 @@ class ActiveSetRules:
         st.normal_force[idx] = 0.0
         vt = np.einsum("ma,ma->m", v0[idx] - vs, tangent_of(n))
         st.speed[idx] = np.sqrt(vt * vt + self.stick_speed**2)
-
-
-def _memory(book: dict, key: str, n: int, dtype) -> NDArray:
-    """``book[key]``, made zeros (n,) of ``dtype`` on first use (the per-step iteration
-    memory of :class:`ContactSet`)."""
-    out = book.get(key)
-    if out is None:
-        out = book[key] = np.zeros(n, dtype)
-    return out

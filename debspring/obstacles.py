@@ -38,6 +38,18 @@ Array = NDArray[np.float64]
 #: exact query: far above the round-off of a gap (1e-17 m), far below any contact depth.
 CLEAR_SLACK = 1e-9
 
+#: The compiled description of an obstacle (:meth:`Obstacle.description`), what the
+#: compiled contact rules (:mod:`debspring.contact_set_kernel`) read of it: its kind
+#: (0: none, 1: a half-plane, 2: a polyline, 3: another, whose queries stay in Python),
+#: offset (m), friction (-), stick_slip (0 / 1); a half-plane's origin (2, m), normal (2),
+#: whether it has an ``along`` (0 / 1), along (2), extent (m) and depth (m); a polyline's
+#: first row and row count in the chains (positions and velocities) passed beside.
+D_KIND, D_OFFSET, D_FRICTION, D_STICK_SLIP = 0, 1, 2, 3
+D_ORIGIN, D_NORMAL, D_HAS_ALONG, D_ALONG, D_EXTENT, D_DEPTH = 4, 6, 8, 9, 11, 12
+D_START, D_LENGTH = 4, 5
+D_SIZE = 13
+KIND_NONE, KIND_HALF_PLANE, KIND_POLYLINE, KIND_OTHER = 0, 1, 2, 3
+
 
 def tangent_of(normal: Array) -> Array:
     """The tangent t = (-n_y, n_x) of unit normals (M, 2)."""
@@ -100,6 +112,14 @@ class Obstacle(ABC):
         """``query(points).inside``: whether the obstacle applies to each node."""
         return self.query(points).inside
 
+    def description(self) -> Array:
+        """The compiled description (D_SIZE,) of the obstacle (the ``D_`` layout above):
+        here of a kind whose queries the compiled rules leave to Python."""
+        d = np.zeros(D_SIZE)
+        d[D_KIND], d[D_OFFSET], d[D_FRICTION] = KIND_OTHER, self.offset, self.friction
+        d[D_STICK_SLIP] = float(bool(self.stick_slip))
+        return d
+
 
 @dataclass(eq=False)
 class HalfPlane(Obstacle):
@@ -145,6 +165,27 @@ class HalfPlane(Obstacle):
         normal = np.broadcast_to(self.normal, points.shape).copy()
         return Proximity(dist - self.offset, normal, points - dist[:, None] * self.normal,
                          inside, np.zeros_like(points))
+
+    def __setattr__(self, name: str, value) -> None:
+        # a changed field makes a new description
+        self.__dict__.pop("_description", None)
+        object.__setattr__(self, name, value)
+
+    def description(self) -> Array:
+        """The compiled description (module's ``D_`` layout), made once (a subclass's is
+        that of an obstacle the compiled rules do not know)."""
+        d = self.__dict__.get("_description")
+        if d is None and type(self) is not HalfPlane:
+            return Obstacle.description(self)
+        if d is None:
+            d = Obstacle.description(self)
+            d[D_KIND] = KIND_HALF_PLANE
+            d[D_ORIGIN:D_ORIGIN + 2], d[D_NORMAL:D_NORMAL + 2] = self.origin, self.normal
+            if self.along is not None:
+                d[D_HAS_ALONG], d[D_ALONG:D_ALONG + 2] = 1.0, np.asarray(self.along, float)
+            d[D_EXTENT], d[D_DEPTH] = self.extent, self.depth
+            self.__dict__["_description"] = d
+        return d
 
     def clear_of(self, points: Array, depth: float) -> bool:
         # the gaps to well above round-off (1e-9 m of slack): query's own are not needed
@@ -226,6 +267,19 @@ class Polyline(Obstacle):
 
     def applies(self, points: Array) -> NDArray[np.bool_]:
         return np.ones(len(points), bool)
+
+    def description(self) -> Array:
+        """The compiled description (module's ``D_`` layout) without its chain rows, which
+        the caller sets where it puts the chain (:meth:`chain`); a subclass's, or a
+        chain's of one node, is that of an obstacle the compiled rules do not know."""
+        d = Obstacle.description(self)
+        if type(self) is Polyline and len(self.positions) > 1:
+            d[D_KIND] = KIND_POLYLINE
+        return d
+
+    def chain(self) -> Array:
+        """The node chain's positions and velocities, (2, K, 2) in m and m/s."""
+        return np.stack([self.positions, self.velocities])
 
 
 @dataclass(eq=False)

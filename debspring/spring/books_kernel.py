@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import dashpot_kernels, kernels, newton_kernel, step_kernel
+from .. import contact_set_kernel, dashpot_kernels, kernels, newton_kernel, step_kernel
 from ..contact import ContactSet
 from ..hand import PDHand
 
@@ -132,36 +132,33 @@ def _curvature(q0, q1, invariant, consts):
 def _split(modes, normals, reaction):
     """:meth:`debspring.contact.ContactSet.split_reaction` of ``reaction`` (N, 2), N,
     among the obstacles' active contacts ``modes`` (K, N) and held normals ``normals``
-    (K, N, 2): the normal and tangential components (K, N) along n and t = (-n_y, n_x),
-    a node held by several obstacles sharing the reaction along their normals by least
-    squares (as NumPy's lstsq: its default cutoff)."""
+    (K, N, >= 2; the contact set's bank, :mod:`debspring.contact_bank`): the normal and
+    tangential components (K, N) along n and t = (-n_y, n_x) of the contact set's own
+    compiled split, a node held by several obstacles sharing the reaction along their
+    normals by least squares (as NumPy's lstsq: its default cutoff)."""
     k_all, n = modes.shape
-    rn, rt = np.zeros((k_all, n)), np.zeros((k_all, n))
-    count = np.zeros(n, np.int64)
-    for k in range(k_all):
-        for i in range(n):
-            count[i] += modes[k, i] != 0
-    for k in range(k_all):
-        for i in range(n):
-            if modes[k, i] != 0 and count[i] == 1:
-                nx, ny = normals[k, i, 0], normals[k, i, 1]
-                rn[k, i] = reaction[i, 0] * nx + reaction[i, 1] * ny
-                rt[k, i] = -reaction[i, 0] * ny + reaction[i, 1] * nx
-    for i in range(n):
-        if count[i] > 1:            # squeezed between two surfaces: rare
-            a = np.empty((2, count[i]))
-            j = 0
-            for k in range(k_all):
-                if modes[k, i] != 0:
-                    a[0, j], a[1, j] = normals[k, i, 0], normals[k, i, 1]
-                    j += 1
-            rcond = np.finfo(np.float64).eps * max(2, count[i])
-            coef = np.linalg.lstsq(a, np.ascontiguousarray(reaction[i]), rcond)[0]
-            j = 0
-            for k in range(k_all):
-                if modes[k, i] != 0:
-                    rn[k, i] = coef[j]
-                    j += 1
+    parts = np.empty((k_all, 2, n))
+    multi = contact_set_kernel._split(modes, normals, reaction, parts)
+    rn, rt = parts[:, 0], parts[:, 1]
+    for i in range(n if multi else 0):
+        count = 0
+        for k in range(k_all):
+            count += modes[k, i] != 0
+        if count < 2:
+            continue
+        a = np.empty((2, count))         # squeezed between two surfaces: rare
+        j = 0
+        for k in range(k_all):
+            if modes[k, i] != 0:
+                a[0, j], a[1, j] = normals[k, i, 0], normals[k, i, 1]
+                j += 1
+        rcond = np.finfo(np.float64).eps * max(2, count)
+        coef = np.linalg.lstsq(a, np.ascontiguousarray(reaction[i]), rcond)[0]
+        j = 0
+        for k in range(k_all):
+            if modes[k, i] != 0:
+                rn[k, i] = coef[j]
+                j += 1
     return rn, rt
 
 
@@ -339,13 +336,12 @@ def _writable(a: Array) -> Array:
 
 
 def contact_arrays(contacts: ContactSet) -> tuple[NDArray[np.int8], Array]:
-    """The obstacles' modes (K, N) and held normals (K, N, 2) of ``contacts`` in the order
-    of its states, or empty arrays where no node is held (a card in the air)."""
-    if not contacts.any_active():
+    """The obstacles' modes (K, N) and held normals (K, N, >= 2) of ``contacts`` in the
+    order of its states (its bank, :mod:`debspring.contact_bank`), or empty arrays where
+    no node is held (a card in the air)."""
+    if not contacts.any_active():       # it brings the bank up to date
         return _NO_MODES, _NO_NORMALS
-    states = contacts.states.values()
-    # np.array, not np.stack: a quarter of the cost on a few small arrays
-    return np.array([st.mode for st in states]), np.array([st.normal for st in states], float)
+    return contacts._mode, contacts._fb      # the bank's rows: normals in columns 0, 1
 
 
 def checks(consts: Array, q0: Array, q1: Array, v0: Array, v_start: Array, v1: Array,
