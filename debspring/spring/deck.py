@@ -91,7 +91,12 @@ class CardState:
     def kinetic_energy(self) -> float:
         """1/2 sum m_i |v_i|^2, J."""
         v = self.state.velocities
-        return 0.5 * float(np.einsum("n,na,na->", self.beam.masses, v, v))
+        # the beam's masses, a property that computes them, kept with the beam they are of:
+        # the sleep rules ask every moving card at every world step
+        hit = self.__dict__.get("_masses")
+        if hit is None or hit[0] is not self.beam:
+            hit = self.__dict__["_masses"] = (self.beam, self.beam.masses)
+        return 0.5 * float(np.einsum("n,na,na->", hit[1], v, v))
 
 
 @dataclass

@@ -244,11 +244,12 @@ class ClusterStep:
                                hand_forces=hand_forces, trial=trial,
                                curvature=curvature.get(c.index))
         self.books.exchange(moving, work)
-        masses = self.world.beam.masses
+        masses = self.books.masses          # the beam's property computes them each time
         for c in moving:
             trial = out.trials[c.index]
-            dv = trial.state.velocities - c.state.velocities
-            c.unbalanced = float(np.max(np.linalg.norm(masses[:, None] * dv, axis=1))) / dt
+            f = masses[:, None] * (trial.state.velocities - c.state.velocities)
+            # |m dv| of each node as np.linalg.norm takes it, without its checks
+            c.unbalanced = float(np.sqrt(np.add.reduce(f * f, axis=1)).max()) / dt
             c.state = trial.state
             c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
         # this cluster's contacts replace its old ones; the other clusters' stay
