@@ -53,3 +53,42 @@ def test_the_gaps_of_many_pairs_in_one_call_are_those_pair_by_pair():
     got = contact_kernels.smallest_gaps(q, [a for a, _ in pairs], [b for _, b in pairs])
     want = [float(np.min(closest_on_polyline(q[a], q[b])[0])) for a, b in pairs]
     assert got.tolist() == want
+
+
+def test_the_compiled_penetration_is_the_numpy_reference_at_every_step():
+    """bookkeeping_kernel.penetration (the boxes, the lowest node and the smallest gap of a
+    world step in one call) against Recorder._penetration_numpy and card_boxes, at every
+    world step of a run with releases and landings, to the bit (the same comparisons
+    and the same gap kernel), with some cards marked unmoved."""
+    from debspring import kernels
+    from debspring.spring import bookkeeping_kernel
+    from debspring.spring.deck import card_boxes
+    from debspring.spring.recording import Recorder
+
+    if not kernels.COMPILED:
+        import pytest
+        pytest.skip("numba is absent: the records take the NumPy form")
+    scene = load_scene("default").replace(deck={"n_cards": 3}, flight={"max_time": 0.6},
+                                          output={"render": False, "progress": False})
+    spring = CardSpring(scene)
+    h = spring.world.contact_thickness
+    checked = [0, 0]
+
+    def compare(deck, wall):
+        cards = deck.cards
+        reference = Recorder(spring.world, deck)
+        q = np.array([c.state.positions for c in cards])
+        moving = [c.moving for c in cards]
+        for moved in ([True] * len(cards), [k % 2 == 0 for k in range(len(cards))]):
+            low, worst, boxes = bookkeeping_kernel.penetration(q, moving, moved, h)
+            for c in cards:      # the boxes the records kept: the reference finds its own
+                c.__dict__.pop("_box", None)
+            assert (low, worst) == reference._penetration_numpy(moved, h)
+            lo, hi = card_boxes(cards)
+            assert np.array_equal(boxes[:, 0], lo) and np.array_equal(boxes[:, 1], hi)
+            checked[0] += 1
+            checked[1] += bool(np.isfinite(worst))
+
+    spring.step_callback = compare
+    spring.run()
+    assert checked[1] > 0 and checked[0] > checked[1]   # steps with and without pairs

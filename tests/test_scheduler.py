@@ -117,3 +117,30 @@ def test_clusters_join_the_cards_whose_boxes_come_within_their_reach():
     got = sched.clusters(cards, dt)
     assert sorted(map(sorted, got)) == sorted(map(sorted, expected))
     assert 1 < len(got) < 12                       # some cards joined, not all
+
+
+def test_the_compiled_cluster_pairs_are_the_numpy_reference():
+    """bookkeeping_kernel.near_pairs against scheduler.near_pairs (the boxes' test of
+    every pair at once, the margin summed row first), to the bit: random boxes of one
+    to twelve cards, on a 1 cm grid, so that many edges coincide."""
+    import numpy as np
+    import pytest
+
+    from debspring import kernels
+    from debspring.spring import bookkeeping_kernel
+    from debspring.spring.scheduler import near_pairs
+    if not kernels.COMPILED:
+        pytest.skip("numba is absent: the clusters take the NumPy form")
+    rng = np.random.default_rng(5)
+    found = 0
+    for trial in range(300):
+        n = 1 + trial % 12
+        lo = rng.uniform(-0.1, 0.1, (n, 2)).round(2)
+        hi = lo + rng.uniform(0.0, 0.05, (n, 2)).round(2)
+        reach = rng.uniform(0.0, 0.02, n).round(2) * (trial % 3 > 0)
+        both = np.concatenate([lo, hi], axis=1).reshape(-1, 2, 2)     # card_boxes' views
+        got = bookkeeping_kernel.near_pairs(both[:, 0], both[:, 1], reach, 2e-3)
+        want = near_pairs(both[:, 0], both[:, 1], reach, 2e-3)
+        assert got == want
+        found += len(want)
+    assert found > 0

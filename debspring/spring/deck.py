@@ -15,6 +15,7 @@ cards (its books are in the run's energy closure; :attr:`Deck.reserve`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,7 +74,9 @@ class CardState:
         v = self.state.velocities
         hit = self.__dict__.get("_top_speed")
         if hit is None or hit[0] is not v:
-            hit = (v, float(np.max(np.linalg.norm(v, axis=1))))
+            # the square root of the largest |v_i|^2: the largest of the norms, to the bit
+            # (a rounded square root keeps the order), in three NumPy calls, not eight
+            hit = (v, math.sqrt(float((v * v).sum(axis=1).max())))
             self.__dict__["_top_speed"] = hit
         return hit[1]
 
@@ -84,9 +87,16 @@ class CardState:
         q = self.state.positions
         hit = self.__dict__.get("_box")
         if hit is None or hit[0] is not q:
-            hit = (q, np.stack([q.min(axis=0), q.max(axis=0)]))
-            self.__dict__["_box"] = hit
+            box = np.empty((2, 2))
+            q.min(axis=0, out=box[0])        # the numbers of np.stack of the two, in place
+            q.max(axis=0, out=box[1])
+            hit = self.__dict__["_box"] = (q, box)
         return hit[1]
+
+    def keep_box(self, box: Array) -> None:
+        """Keep ``box`` (2, 2) m, found elsewhere from the card's positions now, as
+        :meth:`box` would find it (do not change it)."""
+        self.__dict__["_box"] = (self.state.positions, box)
 
     def kinetic_energy(self) -> float:
         """1/2 sum m_i |v_i|^2, J."""
@@ -146,10 +156,25 @@ class Deck:
 
     def touches(self, i: int, j: int | None = None) -> bool:
         """Whether card i is in contact with card j (None: with any card)."""
-        a, b = self.links.a, self.links.b
+        cards, pairs = self.linked()
         if j is None:
-            return bool(np.any((a == i) | (b == i)))
-        return bool(np.any(((a == i) & (b == j)) | ((a == j) & (b == i))))
+            return i in cards
+        return (i, j) in pairs or (j, i) in pairs
+
+    def linked(self) -> tuple[set[int], dict[tuple[int, int], None]]:
+        """The cards in a card-card contact, and the pairs (a, b) of cards in contact, each
+        once, in the order of their first contact (keys of a dict; do not change them).
+
+        Kept with the contact arrays they are of (a step replaces ``links``, it never
+        writes into its arrays): the sleep rules, the events and the clusters ask for them
+        card by card at every world step."""
+        a, b = self.links.a, self.links.b
+        hit = self.__dict__.get("_linked")
+        if hit is None or hit[0] is not a or hit[1] is not b:
+            al, bl = a.tolist(), b.tolist()
+            hit = (a, b, set(al).union(bl), dict.fromkeys(zip(al, bl)))
+            self.__dict__["_linked"] = hit
+        return hit[2], hit[3]
 
 
 def card_boxes(cards: list[CardState]) -> tuple[Array, Array]:

@@ -91,25 +91,29 @@ class Events:
         """Record where card ``c`` first lands: on the floor, or, out of the hand, on a
         card that has landed (the pile)."""
         g = c.contacts.states.get("ground")
-        if g is not None and g.active.any():
+        # a node in contact has a mode other than FREE (0): the active mask's any() (as
+        # ContactSet.any_active takes it), one NumPy call less a flying card and step
+        if g is not None and g.mode.any():
             c.landed = True
             c.summary.first_ground_time, c.summary.landed_on = t, "floor"
             c.summary.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
             return
         if c.phase != FLIGHT:
             return
-        links = self.deck.links
-        mine, theirs = links.a == c.index, links.b == c.index
         # the cards it touches: as a still obstacle, by its nodes on them, by theirs on it
         touched = {int(key[4:]) for key, st in c.contacts.states.items()
-                   if key[:4] == "card" and key[4:].isdigit() and st.active.any()}
-        touched.update(links.b[mine].tolist())
-        touched.update(links.a[theirs].tolist())
+                   if key[:4] == "card" and key[4:].isdigit() and st.mode.any()}
+        linked, pairs = self.deck.linked()
+        if c.index in linked:       # the deck's pairs name the cards its contacts do
+            touched.update(b for a, b in pairs if a == c.index)
+            touched.update(a for a, b in pairs if b == c.index)
         cards = self.deck.cards
         on = sorted(k for k in touched if k != c.index and cards[k].landed)
         if not on:
             return
         o = on[0]                                  # the lowest deck index, as ever
+        links = self.deck.links
+        mine, theirs = links.a == c.index, links.b == c.index
         st = c.contacts.states.get(f"card{o}")
         nodes = np.concatenate([np.flatnonzero(st.active) if st is not None else np.zeros(0, np.int64),
                                 links.node[mine & (links.b == o)],

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import contact_kernels
+from . import bookkeeping_kernel
 from .budget import Books
 from .deck import PHASE_NUMBER, REST, Deck, card_boxes
 from .results import PhaseOne, SpringResult
@@ -62,24 +63,45 @@ class Recorder:
         stats = self.deck.stats
         cards = self.deck.cards
         floor = self.world.scene.flight.ground_height + 0.5 * self.world.thickness
-        lo, hi = card_boxes(cards)
-        stats["pen_ground"] = max(stats["pen_ground"], floor - float(lo[:, 1].min()), 0.0)
         h = self.world.contact_thickness
         # the gaps of two cards neither of which stepped since they were last measured are
         # those measured (a cluster that lags the world, or a still card): the deepest
         # stays the same, and a deck's release steps do not re-measure its pile ten times
         measured = self.__dict__.get("_measured", {})      # old snapshots lack it
-        moved = {c.index for c in cards if measured.get(c.index) is not c.state.positions}
-        # a still card's gaps to other still cards do not change: moving cards only, each
-        # against every box near its own (near's test, all moving cards at once)
-        mine = np.array([c.index for c in cards if c.moving], np.int64)
-        meet = np.all((lo[None] <= hi[mine, None] + h) & (lo[mine, None] <= hi[None] + h), axis=2)
-        pairs = [(int(mine[i]), int(k)) for i, k in zip(*np.nonzero(meet))
-                 if k != mine[i] and (mine[i] in moved or k in moved)]
-        worst = self._smallest_gap(pairs, h)
+        moved = [measured.get(c.index) is not c.state.positions for c in cards]
+        found = None
+        if cards and len({c.state.positions.shape for c in cards}) == 1:
+            found = bookkeeping_kernel.penetration(np.array([c.state.positions for c in cards]),
+                                               [c.moving for c in cards], moved, h)
+        if found is None:
+            low, worst = self._penetration_numpy(moved, h)
+        else:
+            low, worst, boxes = found
+            for c, box in zip(cards, boxes):    # the clusters and sleep rules ask for them
+                c.keep_box(box)
+        stats["pen_ground"] = max(stats["pen_ground"], floor - low, 0.0)
         if np.isfinite(worst):
             stats["pen_card"] = max(stats["pen_card"], -worst, 0.0)
         self._measured = {c.index: c.state.positions for c in cards}
+
+    def _penetration_numpy(self, moved: list[bool], h: float) -> tuple[float, float]:
+        """The lowest node's y (m) and the smallest gap (m, less the contact thickness
+        ``h``; inf for none) of a moving card's node from a card whose box comes within h
+        of its own, where one of the two ``moved`` (a bool a card): the reference of
+        :func:`.bookkeeping_kernel.penetration`."""
+        cards = self.deck.cards
+        lo, hi = card_boxes(cards)
+        # a still card's gaps to other still cards do not change: moving cards only, each
+        # against every box near its own (near's test, all moving cards at once)
+        mine = [c.index for c in cards if c.moving]
+        pairs = []
+        if any(moved) and mine:
+            meet = np.all((lo[None] <= hi[mine, None] + h) & (lo[mine, None] <= hi[None] + h),
+                          axis=2)
+            rows, cols = np.nonzero(meet)
+            pairs = [(mine[i], k) for i, k in zip(rows.tolist(), cols.tolist())
+                     if k != mine[i] and (moved[mine[i]] or moved[k])]
+        return float(lo[:, 1].min()), self._smallest_gap(pairs, h)
 
     def _smallest_gap(self, pairs: list[tuple[int, int]], h: float) -> float:
         """The smallest gap (m, less the contact thickness ``h``) of a node of card a

@@ -13,13 +13,17 @@ first. Sleeping cards are in no cluster: they cost nothing.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import ConvergenceError
 from ..system import State
+from . import bookkeeping_kernel
 from .deck import HELD, RELEASE, CardState, Deck, card_boxes, groups
 from .sleeping import Sleeping
 from .step import MAX_HALVINGS, ClusterStep
 from .world import World
+
+Array = NDArray[np.float64]
 
 
 def _reason(exc: ConvergenceError) -> str:
@@ -120,17 +124,30 @@ class Scheduler:
         """The moving cards (deck indices) in sets that may touch within a step of ``dt``
         (s): joined by a contact, or with boxes closer than the distance both may cover
         (their contact thickness plus twice their top speed times dt)."""
-        links = self.deck.links
-        pairs = list(zip(links.a.tolist(), links.b.tolist()))
+        # each pair of cards in contact once: the sets do not depend on the pairs' order
+        # or repeats (groups), and a contact a node repeats a pair many times
+        pairs = list(self.deck.linked()[1])
         if len(moving) > 1:
-            # every pair of boxes at once (boxes_meet's test, pair by pair in x-major order)
             lo, hi = card_boxes(moving)
             reach = np.array([2.0 * dt * c.top_speed() for c in moving])
-            margin = (2.0 * self.world.contact_thickness + reach[:, None] + reach[None, :])[..., None]
-            meet = np.all(lo[:, None] <= hi[None, :] + margin, axis=2) & \
-                np.all(lo[None, :] <= hi[:, None] + margin, axis=2)
+            h2 = 2.0 * self.world.contact_thickness
+            near = bookkeeping_kernel.near_pairs(lo, hi, reach, h2)
+            if near is None:
+                near = near_pairs(lo, hi, reach, h2)
             index = [c.index for c in moving]
-            rows, cols = np.nonzero(np.triu(meet, 1))
-            pairs += [(index[x], index[o]) for x, o in zip(rows.tolist(), cols.tolist())]
+            pairs += [(index[x], index[o]) for x, o in near]
         return groups([c.index for c in moving], pairs)
 
+
+
+def near_pairs(lo: Array, hi: Array, reach: Array, h2: float) -> list[tuple[int, int]]:
+    """The pairs (x, o), x < o, row-major, of boxes (lo, hi) (C, 2) m that come within
+    ``h2 + reach[x] + reach[o]`` (m) of each other on both axes: boxes_meet's test, every
+    pair at once (the reference of :func:`.bookkeeping_kernel.near_pairs`)."""
+    margin = (h2 + reach[:, None] + reach[None, :])[..., None]
+    meet = np.all(lo[:, None] <= hi[None, :] + margin, axis=2) & \
+        np.all(lo[None, :] <= hi[:, None] + margin, axis=2)
+    # the pairs above the diagonal (margin is not symmetric to the bit: a pair's test is
+    # the one of its row x < column o)
+    rows, cols = np.nonzero(meet)
+    return [(x, o) for x, o in zip(rows.tolist(), cols.tolist()) if x < o]

@@ -21,11 +21,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import coupling
+from .. import contact_kernels, coupling
 from ..system import State
+from . import bookkeeping_kernel
 from .budget import Books
 from .deck import FLIGHT, HELD, RELEASE, REST, CardState, Deck, Trial, card_boxes
-from .world import World, boxes_meet, gap, near
+from .world import World, boxes_meet, gap
 
 Array = NDArray[np.float64]
 
@@ -50,7 +51,8 @@ class Sleeping:
     # -- falling asleep -------------------------------------------------------------------
     def quiet(self, c: CardState) -> bool:
         """Whether card ``c`` is supported and slower than the sleep threshold."""
-        supported = c.contacts.any_active() or self.deck.touches(c.index)
+        # the deck's contact set first: a set lookup, where the obstacles' is a bank refresh
+        supported = self.deck.touches(c.index) or c.contacts.any_active()
         return supported and c.kinetic_energy() < self.threshold
 
     def update(self, c: CardState, t: float) -> None:
@@ -92,45 +94,61 @@ class Sleeping:
         if not asleep:
             return {}
         lo, hi = card_boxes(asleep)
-        hit = np.zeros(len(asleep), bool)
-        for c in moving:
-            reach = self.world.contact_thickness + 2.0 * dt * c.top_speed()
-            hit |= near(lo, hi, c.state.positions, reach)
+        # near's test of each moving card's box (m_lo, m_hi) against every sleeping card's,
+        # all moving cards at once
+        m_lo, m_hi = card_boxes(moving)
+        reach = np.array([self.world.contact_thickness + 2.0 * dt * c.top_speed()
+                          for c in moving])
+        hit = bookkeeping_kernel.near_any(lo, hi, m_lo, m_hi, reach)
+        if hit is None:
+            r = reach[:, None, None]
+            hit = np.all((lo[None] <= m_hi[:, None] + r) & (m_lo[:, None] <= hi[None] + r),
+                         axis=2).any(axis=0)
         return {asleep[i].index: asleep[i].state.positions for i in np.flatnonzero(hit).tolist()}
 
     def wake_held(self, dt: float) -> set[int]:
         """Wake a card held still in the hand when the released card comes within reach of
         it in this step (it is then simulated and pushed back)."""
         h = self.world.contact_thickness
-        return self._wake_near({o.index: (o.state.positions, h + 2.0 * dt * o.top_speed())
-                                for o in self.deck.moving()})
+        # the reach of a mover that has a held card behind it only (_wake_near looks at no
+        # other): the others keep their top speed unasked
+        movers = {o.index: o for o in self.deck.moving()}
+        return self._wake_near({i: (o.state.positions, h + 2.0 * dt * o.top_speed()
+                                    if self._may_wake(i, movers) else None)
+                                for i, o in movers.items()})
 
     def wake_touched(self, trials: dict[int, Trial]) -> set[int]:
         """Wake the still cards that a trial step's end positions reach."""
         h = self.world.contact_thickness
         return self._wake_near({k: (tr.state.positions, h) for k, tr in trials.items()})
 
-    def _wake_near(self, movers: dict[int, tuple[Array, float]]) -> set[int]:
+    def _wake_near(self, movers: dict[int, tuple[Array, float | None]]) -> set[int]:
         """Wake each held still card that the released card in front of it (in ``movers``,
-        deck index -> (positions (N, 2) m, reach m from its mid-line)) comes closer to than
-        its reach."""
+        deck index -> (positions (N, 2) m, reach m from its mid-line, or None for a mover
+        with no held card behind it)) comes closer to than its reach."""
         woke: set[int] = set()
         h = self.world.contact_thickness
         cards = self.deck.cards
         # only the card behind each mover can be woken: those, in deck order, not every
         # card of the deck at every step
         for i in sorted(movers):
-            k = i + 1
-            if k >= len(cards) or k in movers or cards[k].phase != HELD or \
-                    cards[i].phase not in (RELEASE, FLIGHT):
+            if not self._may_wake(i, movers):
                 continue
-            c = cards[k]
+            c = cards[i + 1]
             p, reach = movers[i]
             q = c.state.positions
-            if boxes_meet(p, q, reach) and min(gap(p, q, h), gap(q, p, h)) < reach - h:
+            if _boxes_meet(p, cards[i], c, reach) and _closest(p, q, h) < reach - h:
                 c.awake = True
                 woke.add(c.index)
         return woke
+
+    def _may_wake(self, i: int, movers) -> bool:
+        """Whether mover ``i`` (released or in flight) has a held card behind it that is no
+        mover itself."""
+        cards = self.deck.cards
+        k = i + 1
+        return not (k >= len(cards) or k in movers or cards[k].phase != HELD or
+                    cards[i].phase not in (RELEASE, FLIGHT))
 
     def wake_loaded(self, links: coupling.CardContacts, impact: dict[tuple[int, int], Array],
                     dt: float) -> set[int]:
@@ -178,3 +196,23 @@ class Sleeping:
         cap = self.world.card.mass * mover.top_speed() / dt
         size = float(np.linalg.norm(force))
         return force if size <= cap or not math.isfinite(size) else force * (cap / size)
+
+
+def _boxes_meet(p: Array, mover: CardState, held: CardState, margin: float) -> bool:
+    """:func:`.world.boxes_meet` of chain ``p`` and the ``held`` card's positions, with the
+    cards' kept boxes where ``p`` is the ``mover``'s own positions (the world step's test,
+    not a trial step's)."""
+    if p is not mover.state.positions:
+        return boxes_meet(p, held.state.positions, margin)
+    (p_lo, p_hi), (q_lo, q_hi) = mover.box().tolist(), held.box().tolist()
+    return all(a <= b + margin for a, b in zip(p_lo + q_lo, q_hi + p_hi))
+
+
+def _closest(p: Array, q: Array, h: float) -> float:
+    """min(gap(p, q, h), gap(q, p, h)) (m), both ways in one compiled call where it can
+    (contact_kernels.smallest_gaps: gap's numbers to the bit)."""
+    if p.shape == q.shape:
+        d = contact_kernels.smallest_gaps(np.array([p, q]), [0, 1], [1, 0])
+        if d is not None:
+            return min(float(x) - h for x in d.tolist())
+    return min(gap(p, q, h), gap(q, p, h))

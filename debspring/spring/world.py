@@ -23,6 +23,7 @@ from ..forces import Gravity, NodeForce, ViscousDamping
 from ..hand import PDHand, elastica_load
 from ..scene import Scene
 from ..statics import buckle
+from . import bookkeeping_kernel
 
 Array = NDArray[np.float64]
 
@@ -82,6 +83,9 @@ def boxes(chains: list[Array]) -> tuple[Array, Array]:
 
 def near(lo: Array, hi: Array, p: Array, margin: float | Array) -> NDArray[np.bool_]:
     """Which boxes (lo, hi) come within ``margin`` (m, scalar or per box) of chain ``p``'s."""
+    hit = bookkeeping_kernel.near(lo, hi, p, margin)
+    if hit is not None:         # a call a few us, where this NumPy form costs ~25 (per
+        return hit              # moving card and cluster step, the deck's boxes)
     m = np.reshape(margin, (-1, 1))
     return np.all((lo <= p.max(axis=0) + m) & (p.min(axis=0) <= hi + m), axis=1)
 
