@@ -37,7 +37,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 from numpy.typing import NDArray
 
-from . import checks, invariant_euler, step_kernel
+from . import checks, invariant_euler, problem_kernel, step_kernel
 from .beam import DiscreteBeam
 from .constraints import Constraints
 from .errors import ConvergenceError
@@ -218,8 +218,11 @@ class ImplicitMidpoint(_Implicit):
 
     def stencil(self, state: State, dt: float) -> Stencil:
         q0, v0 = state.positions, state.velocities
-        return Stencil(v0, 1.0, q0 + 0.25 * dt * v0, 0.25, 0.5 * v0, 0.5, state.t + 0.5 * dt,
-                        q0 + 0.5 * dt * v0, 0.5)
+        terms = problem_kernel.midpoint_stencil(q0, v0, dt)   # the same bits in one call
+        if terms is None:
+            terms = (q0 + 0.25 * dt * v0, 0.5 * v0, q0 + 0.5 * dt * v0)
+        q_base, v_base, q_end_base = terms
+        return Stencil(v0, 1.0, q_base, 0.25, v_base, 0.5, state.t + 0.5 * dt, q_end_base, 0.5)
 
 
 class EnergyMidpoint(ImplicitMidpoint):
@@ -252,8 +255,11 @@ class BDF2(_Implicit):
             return ImplicitEuler.stencil(self, state, dt)  # type: ignore[arg-type]
         q0, v0 = state.positions, state.velocities
         qm, vm, _ = prev
-        q_base = (4.0 * q0 - qm) / 3.0
-        return Stencil((4.0 * v0 - vm) / 3.0, 2.0 / 3.0, q_base, 2.0 / 3.0, np.zeros_like(v0),
+        terms = problem_kernel.bdf2_stencil(q0, v0, qm, vm)   # the same bits in one call
+        if terms is None:
+            terms = ((4.0 * q0 - qm) / 3.0, (4.0 * v0 - vm) / 3.0)
+        q_base, v_pred = terms
+        return Stencil(v_pred, 2.0 / 3.0, q_base, 2.0 / 3.0, np.zeros_like(v0),
                         1.0, state.t + dt, q_base, 2.0 / 3.0)
 
 

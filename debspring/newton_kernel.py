@@ -29,22 +29,19 @@ or they keep the old code (a fresh install or checkout has no such entries).
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import kernels, step_kernel
 from .banded import HALF_BANDWIDTH, STORAGE_ROWS
-from .forces import Gravity, PointForce, ViscousDamping
+# the external forces the compiled solve evaluates itself, by code (their arrays gathered
+# by debspring.force_terms)
+from .force_terms import CONSTANT, DAMPING, DRAG, FRICTION, GRAVITY, HAND, external_terms  # noqa: F401
 from .newton import STAGNATION, WATCHDOG, NewtonOptions
 
 Array = NDArray[np.float64]
 
-#: The external forces the compiled solve evaluates itself, by code: gravity, drag,
-#: mass-proportional damping, a force constant over the step (a point force at the step's
-#: time, an exact-Coulomb slip friction), regularised Coulomb friction, the PD hand.
-GRAVITY, DRAG, DAMPING, CONSTANT, FRICTION, HAND = 0, 1, 2, 3, 4, 5
 _NO_EXTRA = np.zeros((0, 2))
 
 
@@ -295,65 +292,6 @@ if _COMPILED:
     _P = ctypes.c_void_p
     _GBSV = ctypes.CFUNCTYPE(None, *[_P] * 10)(
         get_cython_function_address("scipy.linalg.cython_lapack", "dgbsv"))
-
-
-@functools.cache
-def _force_kinds() -> tuple:
-    """The force classes :func:`external_terms` knows beyond this module's imports,
-    imported at its first call (they import this module's neighbours) and kept: an import
-    statement in the call cost a third of it."""
-    from .friction import CoulombFriction, SlipFriction
-    from .hand import PDHand
-    from .spring.world import QuadraticDrag     # the scene's drag, a node-local force
-    return CoulombFriction, SlipFriction, PDHand, QuadraticDrag
-
-
-def external_terms(system, t: float) -> tuple | None:
-    """The external forces of ``system`` at time ``t`` (s) as the compiled residual takes
-    them (:func:`_external`'s codes, scalars, nodal and block arrays, hand), or None where
-    one is a force it does not evaluate. The forces that depend on time alone (a point
-    force, the hand's ramp) are taken at ``t``, the time of the step's forces."""
-    CoulombFriction, SlipFriction, PDHand, QuadraticDrag = _force_kinds()
-    forces = system.forces
-    n = system.beam.n_nodes
-    k_all = len(forces)
-    codes = np.empty(k_all, np.int64)
-    scalars = np.zeros((k_all, 2))
-    nodal = np.zeros((k_all, n, 2, 3))
-    blocks = np.zeros((k_all, n, 2, 4))
-    hand = np.zeros(10)
-    hands = 0
-    for k, force in enumerate(forces):
-        kind = type(force)
-        if kind is Gravity:
-            codes[k] = GRAVITY
-            scalars[k] = force.g
-        elif kind is QuadraticDrag:
-            codes[k] = DRAG
-            nodal[k, :, 0, 0] = force.coefficients
-        elif kind is ViscousDamping:
-            codes[k] = DAMPING
-            scalars[k, 0] = force.rate
-        elif kind is PointForce or kind is SlipFriction:
-            codes[k] = CONSTANT
-            nodal[k, :, :, 0] = force.evaluate(t, np.zeros((n, 2)), np.zeros((n, 2)), None).force
-        elif kind is CoulombFriction:
-            codes[k] = FRICTION
-            if force.start is not None:
-                scalars[k, 0] = 1.0
-                nodal[k, :, :, 2] = force.start
-            nodal[k, :, 0, 0] = force.coefficient
-            nodal[k, :, :, 1] = force.surface_velocity
-            blocks[k, :, :, :2] = force._projector
-            blocks[k, :, :, 2:] = force._jacobian
-        elif kind is PDHand and hands == 0:
-            codes[k] = HAND
-            hands = 1
-            hand[:] = (force.node, *force._top, *force._axis, force.target, force.feed_forward,
-                       force.kp, force.kd, force.ramp(t))
-        else:
-            return None
-    return codes, scalars, nodal, blocks, hand
 
 
 def bind(kernel: step_kernel.CardForces, problem):

@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from . import dashpot_kernels, kernels
+from . import dashpot_kernels, kernels, problem_kernel
 from .banded import DIAGONAL_ROW, STORAGE_ROWS
 
 Array = NDArray[np.float64]
@@ -247,9 +247,7 @@ class CardForces:
         # the bending energies at q0 of the discrete gradient, as beam.discrete_gradient has them
         self.ub0 = _EMPTY_ENERGIES
         if mode == DISCRETE_GRADIENT:
-            rest, lv, EA, EI, natural, _ = self.constants
-            self.ub0 = _writable(kernels.bend(self.q0[1:] - self.q0[:-1], lv, EI, natural,
-                                              beam.curvature_measure, False)[0])
+            self.ub0 = problem_kernel.bend_energies(self.q0, self.constants)
         self.beta_axial, self.beta_bend = float(beta_axial), float(beta_bend)
 
     def with_dashpots(self, beta_axial: float, beta_bend: float) -> "CardForces":

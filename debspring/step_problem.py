@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import newton, newton_kernel
+from . import newton, newton_kernel, problem_kernel
 from .constraints import Constraints
 from .newton import NewtonOptions
 from .step_kernel import CardForces
@@ -73,24 +73,14 @@ class StepProblem:
         self.system, self.state, self.dt, self.stencil = system, state, dt, st
         self.dim = st.v_pred.shape[1]
         self.constraints = constraints
-        self.held = held = constraints.constrained_nodes
-        self.s_held = constraints.projector[held]
-        v_hat = st.v_pred.copy()
-        if len(held):
-            v_hat[held] = np.einsum("nab,nb->na", self.s_held, st.v_pred[held])
-        v_hat += constraints.constrained_velocity
+        # the held nodes, S on them, v_hat, the Coulomb nodes' C m and max |v_hat|, m/s
+        if compiled is not None and self.dim == 2 and problem_kernel.available():
+            (self.held, self.s_held, v_hat, self.c_blocks, v_scale,
+             _) = problem_kernel.setup(constraints, st.v_pred, system.masses)
+            self.coulomb = constraints.coulomb_nodes
+        else:
+            v_hat, v_scale = self._held_terms(constraints, st.v_pred, system.masses)
         self.v_hat = v_hat
-        # Coulomb friction C R on sliding nodes, R = m (v1 - v_pred) / gh - f their reaction:
-        # S (f + C R) = (S - C) f + C m (v1 - v_pred) / gh, so the rows of those nodes take
-        # S - C in place of S, and the residual the term -C m (v1 - v_pred)
-        self.coulomb = constraints.coulomb_nodes
-        self.c_blocks = constraints.coulomb_blocks * system.masses[self.coulomb, None, None]
-        if len(self.coulomb):
-            at = np.searchsorted(held, self.coulomb)
-            if not np.array_equal(held[np.minimum(at, len(held) - 1)], self.coulomb):
-                raise ValueError("nodes with Coulomb friction must be constrained nodes")
-            self.s_held = self.s_held.copy()
-            self.s_held[at] -= constraints.coulomb_blocks
         self.gh = st.gamma * dt
         self.dof_masses = system.dof_masses
         self.scale = system.inverse_dof_masses
@@ -99,7 +89,6 @@ class StepProblem:
         # the NumPy path's forces; with the compiled path built by forces() if ever asked
         self._elastic_at = None if compiled is not None else \
             elastic_forces(system.beam, state, st, dt)
-        v_scale = float(np.abs(v_hat).max())
         floor = round_off_floor(system, self.gh)
         self.tolerance = lambda kick: rtol * max(v_scale, kick) + floor
         self.tolerance_terms = (float(rtol), v_scale, float(floor))
@@ -109,6 +98,30 @@ class StepProblem:
         #: (x, jacobian) -> (r, f, J or None) in one compiled call (:mod:`debspring.step_kernel`),
         #: the same numbers as :meth:`forces` and the NumPy :meth:`linearise`; or None
         self.compiled = None if compiled is None else newton_kernel.bind(compiled, self)
+
+    def _held_terms(self, constraints: Constraints, v_pred: Array, masses: Array
+                    ) -> tuple[Array, float]:
+        """The NumPy set-up (the reference of :func:`debspring.problem_kernel.setup`): sets
+        ``held``, ``s_held``, ``coulomb`` and ``c_blocks``; returns (v_hat (N, d) m/s,
+        max |v_hat| m/s)."""
+        self.held = held = constraints.constrained_nodes
+        self.s_held = constraints.projector[held]
+        v_hat = v_pred.copy()
+        if len(held):
+            v_hat[held] = np.einsum("nab,nb->na", self.s_held, v_pred[held])
+        v_hat += constraints.constrained_velocity
+        # Coulomb friction C R on sliding nodes, R = m (v1 - v_pred) / gh - f their reaction:
+        # S (f + C R) = (S - C) f + C m (v1 - v_pred) / gh, so the rows of those nodes take
+        # S - C in place of S, and the residual the term -C m (v1 - v_pred)
+        self.coulomb = constraints.coulomb_nodes
+        self.c_blocks = constraints.coulomb_blocks * masses[self.coulomb, None, None]
+        if len(self.coulomb):
+            at = np.searchsorted(held, self.coulomb)
+            if not np.array_equal(held[np.minimum(at, len(held) - 1)], self.coulomb):
+                raise ValueError("nodes with Coulomb friction must be constrained nodes")
+            self.s_held = self.s_held.copy()
+            self.s_held[at] -= constraints.coulomb_blocks
+        return v_hat, float(np.abs(v_hat).max())
 
     def project(self, f: Array) -> Array:
         """S f: a force (N, d) with its constrained components removed (with (S - C) f on
@@ -200,7 +213,13 @@ class StepProblem:
         v1 = x.reshape(-1, self.dim)
         if self._last.get("x") is not x:  # the forces at the solution, unless just computed
             self.residual(x)
-        reaction = self.system.masses[:, None] * (v1 - st.v_pred) / self.gh - self._last["f"]
         s = self.state
-        new = State(s.t + self.dt, self.end_positions(v1), v1, (s.positions, s.velocities, self.dt))
+        if self.compiled is not None and self.dim == 2 and problem_kernel.available():
+            reaction, q1 = problem_kernel.finish(self.system.masses, v1, st.v_pred, self.gh,
+                                                 self._last["f"], st.q_end_base,
+                                                 st.beta_end * self.dt)
+        else:
+            reaction = self.system.masses[:, None] * (v1 - st.v_pred) / self.gh - self._last["f"]
+            q1 = self.end_positions(v1)
+        new = State(s.t + self.dt, q1, v1, (s.positions, s.velocities, self.dt))
         return StepResult(new, reaction, iterations)
