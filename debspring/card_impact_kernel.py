@@ -127,11 +127,8 @@ def _relative_loop(field, la, node, lb, seg, t, normal, out):
 
 if kernels.COMPILED:
     _terms = kernels.numba.njit(cache=True, inline="always")(_terms)
-    _relative = kernels.numba.njit(cache=True)(_relative)
-    _delassus = kernels.numba.njit(cache=True)(_delassus)
-    _apply = kernels.numba.njit(cache=True)(_apply)
-    _reset_loop = kernels.numba.njit(cache=True)(_reset_loop)
-    _relative_loop = kernels.numba.njit(cache=True)(_relative_loop)
+    kernels.compile_all(globals(), ("_relative", "_delassus", "_apply", "_reset_loop",
+        "_relative_loop"))
 
 
 def reset(velocities: dict[int, Array], weights: dict[int, Array], contacts,

@@ -82,10 +82,7 @@ def _depths_loop(q, la, node, lb, thickness, out):
 
 
 if kernels.COMPILED:
-    _left_normal = kernels.numba.njit(cache=True)(_left_normal)
-    _inside = kernels.numba.njit(cache=True)(_inside)
-    _refresh_loop = kernels.numba.njit(cache=True)(_refresh_loop)
-    _depths_loop = kernels.numba.njit(cache=True)(_depths_loop)
+    kernels.compile_all(globals(), ("_left_normal", "_inside", "_refresh_loop", "_depths_loop"))
 
 
 def _stacked(contacts, positions: dict[int, Array]):

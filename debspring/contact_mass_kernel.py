@@ -191,7 +191,5 @@ def _mass(op, desc, mode, fb, bb, proj, vel, out_proj, out_vel, cnodes, cblocks,
 
 
 if kernels.COMPILED:
-    _nb = kernels.numba
-    for _name in ("_eig2", "_add_row", "_solve_node", "_constraints", "_coulomb", "_impact"):
-        globals()[_name] = _nb.njit(cache=True)(globals()[_name])
-    _mass = _nb.njit(cache=True)(_mass)
+    kernels.compile_all(globals(), ("_eig2", "_add_row", "_solve_node", "_constraints",
+        "_coulomb", "_impact", "_mass"))

@@ -352,9 +352,6 @@ def _rules(op, desc, chains, mode, fb, ib, bb, parts, q0, v0, q1, vm, reaction, 
 
 
 if kernels.COMPILED:
-    _nb = kernels.numba
-    for _name in ("_split", "_half_gap", "_clear", "_applies", "_query", "_pos", "_larger",
-                  "_tangent_speed", "_load_change", "_stick_slip", "_regularised", "_leave",
-                  "_join", "_rules_row", "_prepare"):
-        globals()[_name] = _nb.njit(cache=True)(globals()[_name])
-    _rules = _nb.njit(cache=True)(_rules)
+    kernels.compile_all(globals(), ("_split", "_half_gap", "_clear", "_applies", "_query",
+        "_pos", "_larger", "_tangent_speed", "_load_change", "_stick_slip", "_regularised",
+        "_leave", "_join", "_rules_row", "_prepare", "_rules"))

@@ -142,11 +142,8 @@ def _pairs_loop(q1s, q0s, pair_a, pair_b, la, lnode, lb, lseg, lweight, thicknes
 
 
 if kernels.COMPILED:
-    _covered_loop = kernels.numba.njit(cache=True)(_covered_loop)
-    _mirrored_one = kernels.numba.njit(cache=True)(_mirrored_one)
-    _rules_loop = kernels.numba.njit(cache=True)(_rules_loop)
-    _box_pairs_loop = kernels.numba.njit(cache=True)(_box_pairs_loop)
-    _pairs_loop = kernels.numba.njit(cache=True)(_pairs_loop)
+    kernels.compile_all(globals(), ("_covered_loop", "_mirrored_one", "_rules_loop",
+        "_box_pairs_loop", "_pairs_loop"))
 
 
 def join_rules(near, segment, weight, gap, existing, a: int, b: int, threshold: float,

@@ -28,6 +28,14 @@ COMPILED = numba is not None and os.environ.get("DEBSPRING_KERNELS", "") != "num
 _MEASURE_CODES = {"tangent": 0, "angle": 1, "sine": 2}
 
 
+def compile_all(namespace: dict, names) -> None:
+    """Compile the functions ``names`` of a module's ``namespace`` in place with numba
+    (cached on disk), in the order given: a helper before the functions that call it, so
+    that they resolve it as a compiled function. Only where :data:`COMPILED`."""
+    for name in names:
+        namespace[name] = numba.njit(cache=True)(namespace[name])
+
+
 def _edge_block(out, e, xx, xy, yx, yy):
     """out[e] = [[M, -M], [-M, M]] for the 2x2 block M = [[xx, xy], [yx, yy]]: the 4x4
     matrix of an edge term that depends on its two nodes' difference only."""

@@ -131,11 +131,8 @@ def _bdf2_stencil(q0, v0, qm, vm):
 
 _COMPILED = kernels.COMPILED
 if _COMPILED:
-    _midpoint_stencil = kernels.numba.njit(cache=True)(_midpoint_stencil)
-    _bdf2_stencil = kernels.numba.njit(cache=True)(_bdf2_stencil)
-    _setup = kernels.numba.njit(cache=True)(_setup)
-    _finish = kernels.numba.njit(cache=True)(_finish)
-    _bend_energies = kernels.numba.njit(cache=True)(_bend_energies)
+    kernels.compile_all(globals(), ("_midpoint_stencil", "_bdf2_stencil", "_setup", "_finish",
+        "_bend_energies"))
 
 
 def available() -> bool:

@@ -277,18 +277,9 @@ def _solve_pair(gbsv, first, second, n_cards, *rest):
 PAIRS = True
 
 if kernels.COMPILED and newton_kernel._COMPILED:
-    _nb = kernels.numba
-    _card_rows = _nb.njit(cache=True)(_card_rows)
-    _field = _nb.njit(cache=True)(_field)
-    _relative = _nb.njit(cache=True)(_relative)
-    _targets = _nb.njit(cache=True)(_targets)
-    _softness = _nb.njit(cache=True)(_softness)
-    _start_state = _nb.njit(cache=True)(_start_state)
-    _cold_tolerances = _nb.njit(cache=True)(_cold_tolerances)
-    _solve = _nb.njit(cache=True)(_solve)
-    _put = _nb.njit(cache=True)(_put)
-    _stack_pair = _nb.njit(cache=True)(_stack_pair)
-    _solve_pair = _nb.njit(cache=True)(_solve_pair)
+    kernels.compile_all(globals(), ("_card_rows", "_field", "_relative", "_targets",
+        "_softness", "_start_state", "_cold_tolerances", "_solve", "_put", "_stack_pair",
+        "_solve_pair"))
 
 
 def _fixed(contacts, problems: dict, fixed: dict, n_nodes: int) -> tuple | None:

@@ -7,6 +7,7 @@ import pytest
 
 from debspring import card_spring, contact_geometry_kernel, coupling, kernels
 from debspring.scene import load_scene
+from test_detect_kernel import numpy_form
 
 pytestmark = pytest.mark.skipif(not kernels.COMPILED, reason="numba absent: no compiled path")
 
@@ -34,13 +35,7 @@ def calls():
 
 
 def _numpy(fn, name, off, *args):
-    """``fn(*args)`` with ``contact_geometry_kernel.name`` returning ``off``: the NumPy form."""
-    saved = getattr(contact_geometry_kernel, name)
-    setattr(contact_geometry_kernel, name, lambda *a: off)
-    try:
-        return fn(*args)
-    finally:
-        setattr(contact_geometry_kernel, name, saved)
+    return numpy_form(contact_geometry_kernel, name, fn, *args, off=off)
 
 
 def test_refreshed_contacts_are_the_numpy_forms(calls):

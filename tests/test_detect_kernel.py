@@ -44,14 +44,19 @@ def _copied(args):
     return tuple(dict(a) if isinstance(a, dict) else a for a in args)
 
 
-def _numpy(fn, name, *args):
-    """``fn(*args)`` with ``detect_kernel.name`` off: the NumPy form."""
-    saved = getattr(detect_kernel, name)
-    setattr(detect_kernel, name, lambda *a: None)
+def numpy_form(module, name: str, fn, *args, off=None):
+    """``fn(*args)`` with the compiled ``module.name`` returning ``off`` (what it returns
+    where numba is absent): the NumPy form."""
+    saved = getattr(module, name)
+    setattr(module, name, lambda *a: off)
     try:
         return fn(*args)
     finally:
-        setattr(detect_kernel, name, saved)
+        setattr(module, name, saved)
+
+
+def _numpy(fn, name, *args):
+    return numpy_form(detect_kernel, name, fn, *args)
 
 
 def test_detection_finds_the_numpy_forms_contacts(calls):

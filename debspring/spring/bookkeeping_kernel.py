@@ -92,9 +92,7 @@ def _near_loop(lo, hi, p_lo, p_hi, margin, per_box, out):
 
 
 if kernels.COMPILED:
-    _penetration_loop = kernels.numba.njit(cache=True)(_penetration_loop)
-    _near_pairs_loop = kernels.numba.njit(cache=True)(_near_pairs_loop)
-    _near_loop = kernels.numba.njit(cache=True)(_near_loop)
+    kernels.compile_all(globals(), ("_penetration_loop", "_near_pairs_loop", "_near_loop"))
 
 
 def penetration(q: Array, moving: list[bool], moved: list[bool], h: float

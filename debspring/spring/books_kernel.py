@@ -310,20 +310,10 @@ def _energies(q, v, consts):
 
 
 if kernels.COMPILED:
-    _nb = kernels.numba
     # the helpers first: the two entry points resolve them as compiled functions
-    _beam = _nb.njit(cache=True)(_beam)
-    _elastic = _nb.njit(cache=True)(_elastic)
-    _element_dot = _nb.njit(cache=True)(_element_dot)
-    _curvature = _nb.njit(cache=True)(_curvature)
-    _split = _nb.njit(cache=True)(_split)
-    _obstacle_work = _nb.njit(cache=True)(_obstacle_work)
-    _gain = _nb.njit(cache=True)(_gain)
-    _power = _nb.njit(cache=True)(_power)
-    _losses = _nb.njit(cache=True)(_losses)
-    _energies = _nb.njit(cache=True)(_energies)
-    _checks = _nb.njit(cache=True)(_checks)
-    _account = _nb.njit(cache=True)(_account)
+    kernels.compile_all(globals(), ("_beam", "_elastic", "_element_dot", "_curvature",
+        "_split", "_obstacle_work", "_gain", "_power", "_losses", "_energies", "_checks",
+        "_account"))
 
 
 def _writable(a: Array) -> Array:

@@ -139,7 +139,6 @@ class Scheduler:
         return groups([c.index for c in moving], pairs)
 
 
-
 def near_pairs(lo: Array, hi: Array, reach: Array, h2: float) -> list[tuple[int, int]]:
     """The pairs (x, o), x < o, row-major, of boxes (lo, hi) (C, 2) m that come within
     ``h2 + reach[x] + reach[o]`` (m) of each other on both axes: boxes_meet's test, every
