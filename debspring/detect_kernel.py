@@ -135,7 +135,8 @@ def _pairs_loop(q1s, q0s, pair_a, pair_b, la, lnode, lb, lseg, lweight, thicknes
             if hit[i]:
                 out_i[found, 0], out_i[found, 1], out_i[found, 2] = a, i, b
                 out_i[found, 3] = segment[i]
-                out_f[found, 0], out_f[found, 1], out_f[found, 2] = weight[i], normal[i, 0], normal[i, 1]
+                out_f[found, 0] = weight[i]
+                out_f[found, 1], out_f[found, 2] = normal[i, 0], normal[i, 1]
                 out_f[found, 3] = side[i]
                 found += 1
     return found

@@ -10,8 +10,9 @@ Here they are computed with the same arithmetic, operation for operation (the ro
 matrices, targets and softness to the bit), and :func:`_solve` runs them and the
 iterations of :func:`debspring.semismooth_kernel._iterate` in one call; for one card or
 two (:func:`_solve_pair`) the stacking of the cards' terms too, the 80 us of NumPy calls
-of :func:`debspring.semismooth_kernel._stack`. The Python set-up stays the reference (``semismooth_kernel.ENABLED = False`` runs it with the Python
-iterations); ``tests/test_semismooth_setup_kernel.py`` checks the two.
+of :func:`debspring.semismooth_kernel._stack`. The Python set-up stays the reference
+(``semismooth_kernel.ENABLED = False`` runs it with the Python iterations);
+``tests/test_semismooth_setup_kernel.py`` checks the two.
 """
 
 from __future__ import annotations

@@ -47,11 +47,11 @@ def _reference(velocities, weights, contacts, positions, thickness, dt, fixed, s
 
 def test_reset_velocities_and_impulses_match_the_numpy_form(calls):
     """Measured on these calls (54, of which 43 push): velocities within 7e-16 of their
-    largest, the impulses within 2.6e-16 of theirs. On the default scene the velocities agree to 3.6e-15, the
-    impulses to 4.7e-8: the Delassus matrix is regularised by 1e-9 of its largest
-    diagonal entry only, so where two rows nearly coincide (a pile's flat faces) its
-    condition number reaches about 1e9 and the impulses' round-off with it, while the
-    velocities they make stay at round-off."""
+    largest, the impulses within 2.6e-16 of theirs. On the default scene the velocities
+    agree to 3.6e-15, the impulses to 4.7e-8: the Delassus matrix is regularised by 1e-9
+    of its largest diagonal entry only, so where two rows nearly coincide (a pile's flat
+    faces) its condition number reaches about 1e9 and the impulses' round-off with it,
+    while the velocities they make stay at round-off."""
     impulsive = idle = 0
     for args in calls:
         got, p = card_impact_kernel.reset(*args)

@@ -19,11 +19,13 @@ def calls():
     refresh, depths = coupling.refresh, coupling.depths
 
     def spy_refresh(contacts, positions, thickness=None):
-        seen["refresh"].append((coupling.CardContacts.concat([contacts]), dict(positions), thickness))
+        copy = coupling.CardContacts.concat([contacts])
+        seen["refresh"].append((copy, dict(positions), thickness))
         return refresh(contacts, positions, thickness)
 
     def spy_depths(contacts, positions, thickness):
-        seen["depths"].append((coupling.CardContacts.concat([contacts]), dict(positions), thickness))
+        copy = coupling.CardContacts.concat([contacts])
+        seen["depths"].append((copy, dict(positions), thickness))
         return depths(contacts, positions, thickness)
 
     coupling.refresh, coupling.depths = spy_refresh, spy_depths
