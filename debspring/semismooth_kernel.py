@@ -15,7 +15,8 @@ joint Newton step through the cards' band Jacobians and the multipliers' Schur c
 :func:`iterate` runs them after the Python set-up of :mod:`debspring.semismooth`. The
 products go through SciPy's BLAS where the Python loop used NumPy's, two builds whose
 kernels differ in the last bit of about one sum in fifty: the outcomes, iteration counts
-and active sets are the Python loop's, the iterates agree to round-off (``tests/test_semismooth_kernel.py`` has the figures).
+and active sets are the Python loop's, the iterates agree to round-off
+(``tests/test_semismooth_kernel.py`` has the figures).
 """
 
 from __future__ import annotations
