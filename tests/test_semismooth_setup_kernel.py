@@ -90,24 +90,22 @@ def test_every_solve_of_the_quick_scene(monkeypatch):
         _assert_same_setup(problems, contacts, thickness, compliance, kwargs.get("start"),
                            kwargs.get("fixed"), kwargs.get("closing"))
         saved = {k: p.extra for k, p in problems.items()}
-        semismooth_kernel.ENABLED = True
-        compiled = semismooth.semismooth_solve(problems, contacts, *args, **kwargs)
-        for k, p in problems.items():       # the Python solve starts from the same extra
-            p.extra = saved[k]
-        semismooth_kernel.ENABLED = False
-        try:
-            python = semismooth.semismooth_solve(problems, contacts, *args, **kwargs)
-        finally:
-            semismooth_kernel.ENABLED = True
+
+        def solve_with(module, flag: str, value: bool):
+            """The solve from the same extra forces, with ``module.flag`` set to ``value``."""
+            for k, p in problems.items():
+                p.extra = saved[k]
+            setattr(module, flag, value)
+            try:
+                return semismooth.semismooth_solve(problems, contacts, *args, **kwargs)
+            finally:
+                setattr(module, flag, True)
+
+        compiled = solve_with(semismooth_kernel, "ENABLED", True)
+        python = solve_with(semismooth_kernel, "ENABLED", False)
         _assert_same(compiled, python)
-        for k, p in problems.items():       # the cards' terms stacked in Python: the same
-            p.extra = saved[k]
-        ssk.PAIRS = False
-        try:
-            stacked = semismooth.semismooth_solve(problems, contacts, *args, **kwargs)
-        finally:
-            ssk.PAIRS = True
-        _assert_identical(stacked, compiled)
+        # the cards' terms stacked in Python: the same
+        _assert_identical(solve_with(ssk, "PAIRS", False), compiled)
         seen.append(len(problems))
         return python
 
