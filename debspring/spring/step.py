@@ -108,7 +108,8 @@ class ClusterStep:
                     mine &= links.involving(idx | set(fixed))
                 links = links.take(mine)
             links = coupling.refresh(links, q0, self.h_c)
-            start_depth = coupling.depth(links, q0, self.h_c)
+            # no contact, no depth: most steps are a card's in the air
+            start_depth = coupling.depth(links, q0, self.h_c) if len(links) else 0.0
             last = depth >= MAX_HALVINGS
             watch = None if last else self._watch(moving, dt)
             out = self.solver.step(moving, dt, links, fixed, not last, watch,
@@ -212,7 +213,7 @@ class ClusterStep:
                 forced = True
         # kept at the smallest step although it makes energy: counted, as deep steps are
         self.deck.stats["forced"] += int(forced)
-        deepest = coupling.depth(out.links, q1, self.h_c)
+        deepest = coupling.depth(out.links, q1, self.h_c) if len(out.links) else 0.0
         if deepest > max(CONTACT_TOLERANCE, start_depth + DEEPER):
             if not last:
                 raise ConvergenceError(f"card contact {deepest:.3g} m deep at the end of the step",
@@ -254,6 +255,8 @@ class ClusterStep:
             c.contacts = trial.next_contacts if trial.next_contacts is not None else trial.contacts
         # this cluster's contacts replace its old ones; the other clusters' stay
         links = self.deck.links
+        if not len(links) and not len(out.links):
+            return          # no card touches another
         mine = touching(links, members)
         if not len(out.links) and not mine.any():
             return          # a card in the air: the pile's contacts stay as they are
