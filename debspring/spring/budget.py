@@ -316,12 +316,18 @@ class Books:
                 b.exchange += work[k][part] + lost / len(pool)
                 setattr(b, name, getattr(b, name) + lost / len(pool))
 
-    def settle(self, c: CardState, mechanism: str) -> None:
-        """A card put to sleep loses its last (small) kinetic energy to ``mechanism``."""
+    @staticmethod
+    def settle(c: CardState, mechanism: str) -> None:
+        """A card put to sleep loses its last (small) kinetic energy to ``mechanism``.
+
+        Its velocities are zeroed where it stands, so its elastic and gravitational
+        energies stay those the account of its last step booked at these positions (a
+        card's state changes only by accounted steps): recomputing them cost a NumPy
+        evaluation of the beam each time the held card is put back to sleep in the hand,
+        at most world steps of a release."""
         b = c.summary.budget
-        before = b.kinetic
-        self.energies(b, c.state)
-        setattr(b, mechanism, getattr(b, mechanism) + before - b.kinetic)
+        setattr(b, mechanism, getattr(b, mechanism) + b.kinetic)
+        b.kinetic = 0.0
 
     @staticmethod
     def deck_totals(cards: list[CardState], columns) -> list[float]:
