@@ -199,6 +199,32 @@ def touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:
     return inside[links.a] | inside[links.b]
 
 
+def selected(links: coupling.CardContacts, mask: NDArray[np.bool_]) -> coupling.CardContacts:
+    """``links.take(mask)`` for a caller that writes into neither: ``links`` itself where
+    ``mask`` selects every contact, no contacts where it selects none. A pass of the
+    contact solver splits and joins its contacts some ten times, most of them to all or
+    nothing, and a take copies thirteen arrays (a step replaces its contacts, it never
+    writes into their arrays: :meth:`Deck.linked`)."""
+    n = np.count_nonzero(mask)      # one call, where any() and all() are two each
+    if not n:
+        return _NO_LINKS
+    return links if n == len(mask) else links.take(mask)
+
+
+def gathered(parts: list[coupling.CardContacts]) -> coupling.CardContacts:
+    """:meth:`CardContacts.concat` of ``parts`` for a caller that writes into none of them
+    nor into the result: a lone part with contacts is itself (no copy), none gives no
+    contacts."""
+    full = [p for p in parts if len(p)]
+    if len(full) == 1:
+        return full[0]
+    return coupling.CardContacts.concat(full) if full else _NO_LINKS
+
+
+#: No card-card contacts: one shared instance (zero-length arrays, nothing to write).
+_NO_LINKS = coupling.CardContacts.empty()
+
+
 def groups(cards: list[int], pairs) -> list[list[int]]:
     """The cards (deck indices) in sets joined by ``pairs`` (a, b) (union-find; pairs
     with a card not in ``cards`` are ignored)."""

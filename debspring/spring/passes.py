@@ -21,7 +21,7 @@ from ..errors import ConvergenceError
 from ..system import State
 from .contact_solver import (ACTIVE_SET_ITERATIONS, CONTACT_COMPLIANCE, StepOutcome, Watch, box_pairs,
                              reset_energy)
-from .deck import FLIGHT, CardState, Trial, components, touching
+from .deck import FLIGHT, CardState, Trial, components, selected, touching
 from .energy_guard import EnergyGuard
 
 if TYPE_CHECKING:        # the solver imports this module
@@ -136,7 +136,7 @@ class Passes:
     def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
         """The card-card contacts whose approach the pass's plastic impact cancels: those
         of the ``dirty`` cards."""
-        return self.links.take(touching(self.links, dirty)) if len(self.links) else self.links
+        return selected(self.links, touching(self.links, dirty))
 
     def _update(self, dirty: set[int]) -> set[int]:
         """Obstacles: join / leave / friction loads, per card; cards: the multipliers' signs

@@ -26,7 +26,7 @@ from . import free_flight
 from .contact_solver import CONTACT_COMPLIANCE, StepOutcome, Watch, box_pairs
 from .mass_modification import MassModificationContact
 from .passes import Passes
-from .deck import CardState, touching
+from .deck import CardState, gathered, selected, touching
 
 Array = NDArray[np.float64]
 
@@ -51,6 +51,19 @@ class SemismoothContact(MassModificationContact):
 
 def _keys(contacts: coupling.CardContacts) -> list[tuple[int, int, int]]:
     return list(zip(contacts.a.tolist(), contacts.node.tolist(), contacts.b.tolist()))
+
+
+def _settled(contacts: coupling.CardContacts, sol, where: NDArray[np.bool_]
+             ) -> coupling.CardContacts:
+    """The ``contacts`` of a semismooth solve ``sol`` where ``where`` selects, with the
+    stick, slip and multipliers (N) the solve left them."""
+    if not np.count_nonzero(where):
+        return selected(contacts, where)
+    c = contacts
+    return coupling.CardContacts(c.a[where], c.node[where], c.b[where], c.segment[where],
+                                 c.weight[where], c.normal[where], c.side[where],
+                                 sol.stick[where], sol.slip[where], sol.force_n[where],
+                                 sol.force_t[where], c.fresh[where], c.switches[where])
 
 
 class _SemismoothPasses(Passes):
@@ -92,7 +105,7 @@ class _SemismoothPasses(Passes):
 
     def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
         own = super()._impact_links(dirty)
-        cands = self.cands.take(touching(self.cands, dirty)) if len(self.cands) else self.cands
+        cands = selected(self.cands, touching(self.cands, dirty))
         if not len(cands):
             return own
         # a candidate whose approach closes its gap within the step meets the other card;
@@ -107,7 +120,7 @@ class _SemismoothPasses(Passes):
             rows = make_rows(cands, 0.0)
             gap, approach = _relative(cands, rows, self.q0), _relative(cands, rows, v)
         gap = gap - self.s.h_c
-        return own.join(cands.take((approach * self.dt + gap < 0.0) & (gap > 0.0)))
+        return gathered([own, selected(cands, (approach * self.dt + gap < 0.0) & (gap > 0.0))])
 
     def _solve_components(self, problems: dict) -> None:
         if not len(self.links) and not len(self.cands):
@@ -116,14 +129,16 @@ class _SemismoothPasses(Passes):
             for k in sorted(problems):
                 self._solve_alone(k, problems[k], options)
             return
-        everything = self.links.join(self.cands)
+        # the solves read these contacts and write none of them: their outcome is taken
+        # into new ones (_settled)
+        everything = gathered([self.links, self.cands])
         n_links = len(self.links)
-        links, cands = [self.links.take(~touching(self.links, problems))], \
-            [self.cands.take(~touching(self.cands, problems))]
+        links, cands = [selected(self.links, ~touching(self.links, problems))], \
+            [selected(self.cands, ~touching(self.cands, problems))]
         pinned = np.array([key in self.pinned for key in _keys(everything)], bool) \
             if self.pinned else None
         for group, mask in self._joined_groups(problems, everything):
-            sub = everything.take(mask)
+            sub = selected(everything, mask)
             active = np.flatnonzero(mask) < n_links
             sol = semismooth_solve({k: problems[k] for k in group}, sub, self.s.mu, self.s.h_c,
                                    CONTACT_COMPLIANCE, active,
@@ -131,12 +146,10 @@ class _SemismoothPasses(Passes):
                                    fixed=self.fixed, closing=self.closing,
                                    pinned=None if pinned is None else pinned[mask])
             self._take_joint(group, problems, sol, "semismooth")
-            sub.stick[:], sub.slip[:] = sol.stick, sol.slip
-            sub.force_n[:], sub.force_t[:] = sol.force_n, sol.force_t
-            links.append(sub.take(sol.active))
-            cands.append(sub.take(~sol.active))
-        self.links = coupling.CardContacts.concat(links)
-        self.cands = coupling.CardContacts.concat(cands)
+            links.append(_settled(sub, sol, sol.active))
+            cands.append(_settled(sub, sol, ~sol.active))
+        self.links = gathered(links)
+        self.cands = gathered(cands)
 
     def _update_links(self, changed: set[int]) -> None:
         """The solve left every candidate consistent; a candidate that the rows' linear
