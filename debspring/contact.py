@@ -167,7 +167,7 @@ class ContactSet(ActiveSetRules, ContactBank):
         # mode is FREE (0) where a node is free: its any() is the active mask's
         if keys is None:
             self._bank()
-            return bool(self._mode.any())
+            return self._held()
         return any(s.mode.any() for k, s in self.states.items() if keys is None or k in keys)
 
     def drop(self, keys) -> None:
@@ -183,7 +183,7 @@ class ContactSet(ActiveSetRules, ContactBank):
         ``dt`` (s) from ``q0`` (N, 2): end exactly on the contact curve of the obstacle as
         it is now (its closest point from q0), v_n = -gap(q0) / dt."""
         self._bank()
-        if not self._mode.any():      # nothing held: nothing to refresh
+        if not self._held():      # nothing held: nothing to refresh
             return
         rows = self._prepare_compiled(obstacles, q0, dt) if contact_set_kernel.available() \
             else range(len(self._keys))
@@ -239,7 +239,7 @@ class ContactSet(ActiveSetRules, ContactBank):
         result is ``base`` itself (read, never written, by the step)."""
         self._bank()
         if contact_set_kernel.available() and base.dim == 2:
-            if not self._mode.any():
+            if not self._held():
                 self._bb[:, :, contact_set_kernel.B_IMPLICIT] = 0
                 return base
             return self._constraints_compiled(base, obstacles)
@@ -290,7 +290,7 @@ class ContactSet(ActiveSetRules, ContactBank):
         self._bank()
         for key, st in self.states.items():
             obs = obstacles.get(key)
-            if obs is None or obs.friction <= 0.0 or not st.mode.any():
+            if obs is None or obs.friction <= 0.0 or not np.count_nonzero(st.mode):
                 continue
             if obs.stick_slip:
                 # sliding nodes: mu R_n along their slip direction (sticking ones are rows;
@@ -351,7 +351,7 @@ def impact_reset(v0: Array, contacts: ContactSet, masses: Array,
     ke = lambda w: 0.5 * float(np.einsum("n,na,na->", masses, w, w))
     contacts._bank()
     if contact_set_kernel.available():
-        if not contacts._mode.any():
+        if not contacts._held():
             return v, 0.0
         start = v.copy()
         if not contacts._impact_compiled(v, obstacles):

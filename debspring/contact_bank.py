@@ -137,6 +137,13 @@ class ContactBank:
         if self.states is not self._bound or self._bound.stale:
             self._rebuild()
 
+    def _held(self) -> bool:
+        """Whether a node of the bank is held by an obstacle (a mode not FREE, 0), the
+        bank current (the caller's :meth:`_bank`). np.count_nonzero is one C call where
+        ndarray.any goes through NumPy's Python-level reductions at three times its cost
+        on these small rows, and the passes ask it of each card several times a pass."""
+        return np.count_nonzero(self._mode) != 0
+
     def _row(self, key: str) -> int:
         return self._keys.index(key)
 

@@ -194,6 +194,13 @@ def touching(links: coupling.CardContacts, group) -> NDArray[np.bool_]:
     members = list(group)
     if not len(links) or not members:
         return np.zeros(len(links), bool)
+    if len(members) <= 2:
+        # a card or a pair (most clusters): its comparisons cost less than the table's two
+        # reductions for its size
+        hit = (links.a == members[0]) | (links.b == members[0])
+        if len(members) == 2:
+            hit |= (links.a == members[1]) | (links.b == members[1])
+        return hit
     inside = np.zeros(max(int(links.a.max()), int(links.b.max()), max(members)) + 1, bool)
     inside[members] = True
     return inside[links.a] | inside[links.b]

@@ -164,12 +164,12 @@ class _SemismoothPasses(Passes):
             self.cands = self.cands.take(keep)
 
     def _known(self) -> coupling.CardContacts:
-        return self.links.join(self.cands)
+        return gathered([self.links, self.cands])     # read by the detection alone
 
     def _joined(self, new: coupling.CardContacts) -> None:
         keys = _keys(new)
         self.pinned.update(key for key in keys if key in self.through)
         self.through.update(keys)
-        self.links = self.links.join(new)
+        self.links = gathered([self.links, new])      # the passes write no contact
 
 
