@@ -92,18 +92,21 @@ class Events:
         card that has landed (the pile)."""
         g = c.contacts.states.get("ground")
         # a node in contact has a mode other than FREE (0): the active mask's any() (as
-        # ContactSet.any_active takes it), one NumPy call less a flying card and step
-        if g is not None and g.mode.any():
+        # ContactSet.any_active takes it), one NumPy call less a flying card and step;
+        # count_nonzero is one C call where any() goes through NumPy's Python reductions
+        if g is not None and np.count_nonzero(g.mode):
             c.landed = True
             c.summary.first_ground_time, c.summary.landed_on = t, "floor"
             c.summary.first_ground_x = float(np.mean(c.state.positions[g.active, 0]))
             return
         if c.phase != FLIGHT:
             return
+        linked, pairs = self.deck.linked()
+        if c.index not in linked and not c.contacts.any_active():
+            return          # in the air: it touches nothing
         # the cards it touches: as a still obstacle, by its nodes on them, by theirs on it
         touched = {int(key[4:]) for key, st in c.contacts.states.items()
-                   if key[:4] == "card" and key[4:].isdigit() and st.mode.any()}
-        linked, pairs = self.deck.linked()
+                   if key[:4] == "card" and key[4:].isdigit() and np.count_nonzero(st.mode)}
         if c.index in linked:       # the deck's pairs name the cards its contacts do
             touched.update(b for a, b in pairs if a == c.index)
             touched.update(a for a, b in pairs if b == c.index)

@@ -78,12 +78,11 @@ class Scheduler:
                 self._advance_to(stepped, t_c, end)
         deck.time = end
         deck.stats["steps"] += 1
-        asleep = sum(not c.moving for c in deck.cards)
+        still = [c for c in deck.cards if not c.moving]
         deck.stats["card_steps"] += len(deck.cards)
-        deck.stats["slept"] += asleep
-        for c in deck.cards:     # the still cards keep the world's time
-            if not c.moving:
-                c.at(end)
+        deck.stats["slept"] += len(still)
+        for c in still:          # the still cards keep the world's time
+            c.at(end)
 
     def _level(self, members: list[CardState], t: float) -> set[int]:
         """Step the members of a cluster that lag behind time ``t`` (s) up to it, each set

@@ -110,34 +110,31 @@ class Sleeping:
         """Wake a card held still in the hand when the released card comes within reach of
         it in this step (it is then simulated and pushed back)."""
         h = self.world.contact_thickness
-        # the reach of a mover that has a held card behind it only (_wake_near looks at no
-        # other): the others keep their top speed unasked
         movers = {o.index: o for o in self.deck.moving()}
-        return self._wake_near({i: (o.state.positions, h + 2.0 * dt * o.top_speed()
-                                    if self._may_wake(i, movers) else None)
-                                for i, o in movers.items()})
+        # the reach of a mover that has a held card behind it only: the others keep their
+        # top speed unasked
+        return self._wake_near({i: (o.state.positions, h + 2.0 * dt * o.top_speed())
+                                for i, o in movers.items() if self._may_wake(i, movers)})
 
     def wake_touched(self, trials: dict[int, Trial]) -> set[int]:
         """Wake the still cards that a trial step's end positions reach."""
         h = self.world.contact_thickness
-        return self._wake_near({k: (tr.state.positions, h) for k, tr in trials.items()})
+        return self._wake_near({k: (tr.state.positions, h) for k, tr in trials.items()
+                                if self._may_wake(k, trials)})
 
-    def _wake_near(self, movers: dict[int, tuple[Array, float | None]]) -> set[int]:
-        """Wake each held still card that the released card in front of it (in ``movers``,
-        deck index -> (positions (N, 2) m, reach m from its mid-line, or None for a mover
-        with no held card behind it)) comes closer to than its reach."""
+    def _wake_near(self, chains: dict[int, tuple[Array, float]]) -> set[int]:
+        """Wake each held still card that the mover in front of it (in ``chains``, deck
+        index -> (positions (N, 2) m, reach m from its mid-line), each a mover with a
+        held card behind it: :meth:`_may_wake`) comes closer to than its reach."""
         woke: set[int] = set()
         h = self.world.contact_thickness
         cards = self.deck.cards
         # only the card behind each mover can be woken: those, in deck order, not every
         # card of the deck at every step
-        for i in sorted(movers):
-            if not self._may_wake(i, movers):
-                continue
+        for i in sorted(chains):
             c = cards[i + 1]
-            p, reach = movers[i]
-            q = c.state.positions
-            if _boxes_meet(p, cards[i], c, reach) and _closest(p, q, h) < reach - h:
+            p, reach = chains[i]
+            if _boxes_meet(p, cards[i], c, reach) and _closest(p, c.state.positions, h) < reach - h:
                 c.awake = True
                 woke.add(c.index)
         return woke
