@@ -107,13 +107,17 @@ def _time_free(system) -> tuple | None:
 
 
 def _at(base: tuple, t: float, n: int) -> tuple:
-    """The terms of :func:`_time_free`'s ``base`` at time ``t`` (s): copies of its nodal
-    and hand arrays with the point forces and the hand's ramp of that time."""
+    """The terms of :func:`_time_free`'s ``base`` at time ``t`` (s): the point forces and
+    the hand's ramp of that time written on copies of the arrays they change (the hand's
+    alone, with no point force: the nodal array is then shared, read, never written)."""
     codes, scalars, nodal, blocks, hand, timed = base
-    nodal, hand = nodal.copy(), hand.copy()
+    hand = hand.copy()
+    still = None          # a point force reads neither positions nor velocities, only their shape
     for k, force in timed:
         if codes[k] == HAND:
             hand[9] = force.ramp(t)
-        else:
-            nodal[k, :, :, 0] = force.evaluate(t, np.zeros((n, 2)), np.zeros((n, 2)), None).force
+            continue
+        if still is None:
+            nodal, still = nodal.copy(), np.zeros((n, 2))
+        nodal[k, :, :, 0] = force.evaluate(t, still, still, None).force
     return codes, scalars, nodal, blocks, hand
