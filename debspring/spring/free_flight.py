@@ -25,6 +25,7 @@ from ..system import State
 from .deck import CardState, Trial
 
 if TYPE_CHECKING:        # the solvers import this module
+    from ..contact import ContactSet
     from .contact_solver import StepOutcome
     from .mass_modification import MassModificationContact
 
@@ -52,8 +53,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     from .contact_solver import StepOutcome
     stats = solver.deck.stats
     obs = solver.obstacles.for_card(card)
-    contacts = card.contacts.copy()
-    contacts.drop([key for key in contacts.states if key not in obs])
+    contacts = _own_contacts(card, obs)
     v0 = card.state.velocities
     starts = np.array(v0, float)          # the obstacles' impact reset: nothing held
     v_reset = starts.copy()               # the card-card plastic reset: no contact
@@ -71,7 +71,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     if not all(o.clear_of(s1.positions, contacts.join_tolerance) for o in obs.values()):
         _uncount(stats)
         return None
-    used = contacts.copy()
+    used = contacts if contacts is card.contacts else contacts.copy()
     for key in obs:                       # the obstacles' rules make each one's state
         contacts.state(key)
     masses = solver.masses
@@ -81,6 +81,22 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     trial = Trial(s1, used, end.reaction, v_reset, 0.0, {}, {}, (zero, zero), True, impulse,
                   scheme, next_contacts=contacts)
     return StepOutcome({card.index: trial}, {card.index: system}, links, {})
+
+
+def _own_contacts(card: CardState, obs: dict) -> ContactSet:
+    """The contact set the step of ``card`` starts from and hands on, with the states of
+    the obstacles ``obs`` (a dict by key) alone. Where the card's set has the states of
+    ``obs`` and no other, it is the card's set itself, not a copy: the step holds no node
+    and writes nothing into it (the obstacles' states are there already), and a set once
+    committed to a card is never written in place (the passes and this lane take copies
+    of it to write), so the trial's set and the next step's are the same numbers as
+    copies would be. A copy costs more than the card's step set-up."""
+    contacts = card.contacts
+    if contacts.states.keys() == obs.keys():
+        return contacts
+    contacts = contacts.copy()
+    contacts.drop([key for key in contacts.states if key not in obs])
+    return contacts
 
 
 def _count(stats: dict, sign: int = 1) -> None:
