@@ -107,14 +107,12 @@ class Passes:
         """Solve the ``dirty`` cards once; return the cards whose contacts changed."""
         weights = {}
         for k in dirty:
-            c, cs = self.cards[k], self.sets[k]
-            cons = cs.constraints(c.base, self.obs[k])
-            v_start, de_n = impact_reset(c.state.velocities, cs, self.masses, self.obs[k])
-            self.starts[k] = v_start
-            weights[k] = cons.weights(self.masses)
+            c = self.cards[k]
             # the card's contacts and the deck's links are the step's start ones: one scheme
             scheme = self.schemes.get(k) or self.schemes.setdefault(k, self.s.scheme(c))
-            friction = cs.friction(self.obs[k], v_start if scheme.midpoint else None)
+            cons, v_start, de_n, friction = self._obstacle_terms(k, scheme.midpoint)
+            self.starts[k] = v_start
+            weights[k] = cons.weights(self.masses)
             self.info[k] = (cons, de_n, scheme, friction)
         own = self._impact_links(dirty)
         kicks = np.zeros(len(own))
@@ -132,6 +130,20 @@ class Passes:
             problems[k] = scheme.integrator.problem(self.systems[k], start, self.dt, cons)
         self._solve_components(problems)
         return self._update(dirty)
+
+    def _obstacle_terms(self, k: int, midpoint: bool) -> tuple:
+        """Card ``k``'s obstacles in this pass: its constraints (the hand's with the
+        contact rows), its start velocities (N, 2) m/s after the plastic impact and the
+        kinetic energy that took (J), and the friction forces (given the start velocities
+        for the ``midpoint`` rule). A card none of whose nodes is held (most cards of most
+        passes) has no rows, no impact and no friction: the set is asked that once, not by
+        each of the three."""
+        c, cs, obs = self.cards[k], self.sets[k], self.obs[k]
+        cons = cs.constraints(c.base, obs)
+        if not cs.any_active():
+            return cons, np.array(c.state.velocities, float), 0.0, {}
+        v_start, de_n = impact_reset(c.state.velocities, cs, self.masses, obs)
+        return cons, v_start, de_n, cs.friction(obs, v_start if midpoint else None)
 
     def _impact_links(self, dirty: set[int]) -> coupling.CardContacts:
         """The card-card contacts whose approach the pass's plastic impact cancels: those
