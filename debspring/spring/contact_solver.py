@@ -59,11 +59,14 @@ class ContactSolver(Protocol):
              watch: Watch | None = None, closing: float | None = None) -> StepOutcome: ...
 
 
-def reset_energy(masses: Array, v_reset: Array, starts: Array) -> float:
+def reset_energy(masses: Array, v_reset: Array, starts: Array, copied: bool = False) -> float:
     """The kinetic energy change (J) of the card-card plastic reset that took a card's
-    start velocities ``starts`` (N, 2), m/s, to ``v_reset`` (masses (N,), kg)."""
-    return 0.5 * float(np.einsum("n,na,na->", masses, v_reset, v_reset)
-                       - np.einsum("n,na,na->", masses, starts, starts))
+    start velocities ``starts`` (N, 2), m/s, to ``v_reset`` (masses (N,), kg).
+    ``copied``: ``v_reset`` is a copy of ``starts`` (no contact to reset), whose energy is
+    then the same sum of the same numbers, taken once."""
+    after = np.einsum("n,na,na->", masses, v_reset, v_reset)
+    before = after if copied else np.einsum("n,na,na->", masses, starts, starts)
+    return 0.5 * float(after - before)
 
 
 def box_pairs(moving: list[int], positions: dict[int, Array], margin: float,

@@ -75,7 +75,7 @@ def step(solver: MassModificationContact, card: CardState, dt: float,
     for key in obs:                       # the obstacles' rules make each one's state
         contacts.state(key)
     masses = solver.masses
-    zero = np.zeros_like(s1.positions)
+    zero = np.zeros(s1.positions.shape, s1.positions.dtype)   # np.zeros_like: five times the cost
     impulse = masses[:, None] * (starts - v0) / dt
     # card_reset stays Trial's 0.0: with no card-card contact the reset changed nothing
     trial = Trial(s1, used, end.reaction, v_reset, 0.0, {}, {}, (zero, zero), True, impulse,

@@ -43,7 +43,7 @@ class Passes:
         self.masses = solver.masses
         self.cards = {c.index: c for c in moving}
         self.q0 = {**fixed, **{k: c.state.positions for k, c in self.cards.items()}}
-        self.still_v = {k: np.zeros_like(p) for k, p in fixed.items()}
+        self.still_v = {k: np.zeros(p.shape, p.dtype) for k, p in fixed.items()}
         self.still_w = {k: np.zeros((len(p), 2, 2)) for k, p in fixed.items()}
         self.impact: dict[tuple[int, int], Array] = {}
         self.obs = {k: solver.obstacles.for_card(c) for k, c in self.cards.items()}
@@ -58,6 +58,7 @@ class Passes:
         self.used, self.v_eval, self.impulses, self.schemes = {}, {}, {}, {}
         self.joint: dict[str, dict[int, Array]] = {"normal": {}, "tangential": {}}
         self.warm: dict[int, Array] = {}
+        self.copied: set[int] = set()     # cards whose last v_reset copies their starts
         self.let_go: set = set()
         # cards pushed by a hand gain its work: their trials are not held to the bound
         self.guarded = may_halve and all(c.hand is None for c in moving)
@@ -120,6 +121,8 @@ class Passes:
                                        {**weights, **self.still_w}, own, self.q0, self.s.h_c,
                                        self.dt, self.fixed, kicks, self.closing)
         self.v_reset.update({k: reset[k] for k in dirty})
+        # with no contact to reset, plastic_reset hands back copies of the start velocities
+        self.copied = (self.copied | dirty) if not len(own) else (self.copied - dirty)
         self._impact_on_fixed(own, kicks, dirty)
         problems = {}
         for k in dirty:
@@ -245,14 +248,14 @@ class Passes:
         s1 = self.steps[k].state
         t, q, v = scheme.point(c.state, s1, self.v_reset[k])
         ff = {key: f.evaluate(t, q, v, self.masses).force for key, f in friction.items()}
-        zero = np.zeros_like(q)
+        zero = np.zeros(q.shape, q.dtype)   # (np.zeros_like costs five times as much)
         extra = (self.joint["normal"].get(k, zero), self.joint["tangential"].get(k, zero))
         impulse = self.impulses[k]       # of the card's last pass, from its start velocities
         # the books use the contacts the step was solved with; the next step starts from
         # the updated ones
         tr = Trial(s1, self.used[k], self.steps[k].reaction, self.v_reset[k], de_n, friction, ff,
                    extra, resolved, impulse, scheme, next_contacts=self.sets[k])
-        tr.card_reset = reset_energy(self.masses, self.v_reset[k], self.starts[k])
+        tr.card_reset = reset_energy(self.masses, self.v_reset[k], self.starts[k], k in self.copied)
         return tr
 
     def _impact_on_fixed(self, links: coupling.CardContacts, kicks: Array, dirty) -> None:
