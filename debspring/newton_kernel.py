@@ -43,6 +43,7 @@ from .newton import STAGNATION, WATCHDOG, NewtonOptions
 Array = NDArray[np.float64]
 
 _NO_EXTRA = np.zeros((0, 2))
+_NO_START = np.zeros(0)   # solve's "no warm start" for _newton
 
 
 def _friction(v, midpoint, nodal, blocks_in, term, tdv):
@@ -215,17 +216,27 @@ def _backtrack(ext, args, scale, x, dx, merit):
     return best
 
 
-def _newton(gbsv, ext, args, x0, scale, tol_terms, max_iterations, line_search, step_tol):
-    """:func:`debspring.newton.solve` of one card: (x, iterations, residual, converged,
-    f at x). ``tol_terms`` (rtol, v_scale, floor, fixed): the tolerance
-    rtol max(v_scale, kick) + floor of the first scaled residual ``kick``, or ``fixed``
-    where it is not negative."""
-    x = x0.copy()
+def _tolerance(tol_terms, kick):
+    """rtol max(v_scale, kick) + floor of ``tol_terms`` (rtol, v_scale, floor): the
+    tolerance :class:`debspring.step_problem.StepProblem` sets from a first scaled residual
+    ``kick`` (Python's max: v_scale unless kick is larger)."""
+    rtol, v_scale, floor = tol_terms
+    return rtol * (kick if kick > v_scale else v_scale) + floor
+
+
+def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_search,
+            step_tol):
+    """:func:`debspring.newton.solve` of one card from x0, or from ``start`` where it is
+    not empty (a warm start): (x, iterations, residual, converged, f at x). The tolerance
+    is :func:`_tolerance` of the first scaled residual at x0, a warm start's too
+    (StepProblem.cold_tolerance: its residual at x0, without the Jacobian)."""
+    x = start.copy() if start.shape[0] else x0.copy()
     r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
     merit = _merit(r, scale)
-    norm = _norm(r, scale)
-    rtol, v_scale, floor, fixed = tol_terms
-    tol = fixed if fixed >= 0.0 else rtol * max(v_scale, norm) + floor
+    norm = kick = _norm(r, scale)
+    if start.shape[0]:
+        kick = _norm(_evaluate(x0, False, ext, args, _NO_EXTRA)[0], scale)
+    tol = _tolerance(tol_terms, kick)
     best_x, best_merit, best_dx = x, np.inf, x
     have_best = False
     stalled = 0
@@ -287,6 +298,7 @@ if _COMPILED:
     _norm = _nb.njit(cache=True)(_norm)
     _merit = _nb.njit(cache=True)(_merit)
     _backtrack = _nb.njit(cache=True)(_backtrack)
+    _tolerance = _nb.njit(cache=True)(_tolerance)
     _newton = _nb.njit(cache=True)(_newton)
     # a ctypes pointer passed as an argument, not read as a global, so the solve caches
     _P = ctypes.c_void_p
@@ -324,13 +336,11 @@ def solve(problem, options: NewtonOptions, start: Array | None = None
             or options.linear_solver != "banded"):
         return None
     ext, args = terms
-    rtol, v_scale, floor = problem.tolerance_terms
-    fixed = -1.0
-    x0 = problem.x0
-    if start is not None:
-        fixed, x0 = problem.cold_tolerance(), start
+    writable = step_kernel._writable
+    # a warm start's tolerance is the cold solve's: _newton takes it from x0's residual
+    warm = _NO_START if start is None else writable(np.asarray(start, float))
     x, iterations, norm, converged, f = _newton(
-        _GBSV, ext, args, step_kernel._writable(np.asarray(x0, float)), problem.scale,
-        (rtol, v_scale, floor, fixed), options.max_iterations, options.line_search,
+        _GBSV, ext, args, writable(np.asarray(problem.x0, float)), warm, problem.scale,
+        problem.tolerance_terms, options.max_iterations, options.line_search,
         problem.step_tol)
     return x, int(iterations), float(norm), bool(converged), f

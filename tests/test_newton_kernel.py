@@ -127,6 +127,13 @@ def test_a_held_card_and_a_warm_start_take_the_python_iterations():
     warm, step, _, _ = _solve_both(make, start)
     assert warm[1] == step.newton_iterations
     np.testing.assert_array_equal(warm[0].reshape(-1, 2), step.state.velocities)
+    # the compiled call takes that tolerance from x0's residual itself, without the
+    # problem's Python residual (and its own load of the compiled residual)
+    problem = make()
+    problem.cold_tolerance = lambda: pytest.fail("cold_tolerance called")
+    again = newton_kernel.solve(problem, OPTIONS, start)
+    assert again[1] == warm[1]
+    np.testing.assert_array_equal(again[0], warm[0])
 
 
 def test_the_solve_a_scheme_takes_is_the_compiled_one():
