@@ -137,7 +137,9 @@ def near(lo: Array, hi: Array, p: Array, margin) -> NDArray[np.bool_] | None:
     box = np.empty((2, 2))
     p.min(axis=0, out=box[0])
     p.max(axis=0, out=box[1])
-    _near_loop(lo, hi, box[:1], box[1:], np.asarray(margin, np.float64).reshape(-1), True, out)
+    # C-ordered boxes (views are copied): _near_loop is compiled, and loaded, for one layout
+    _near_loop(np.ascontiguousarray(lo), np.ascontiguousarray(hi), box[:1], box[1:],
+               np.asarray(margin, np.float64).reshape(-1), True, out)
     return out
 
 
@@ -148,5 +150,7 @@ def near_any(lo: Array, hi: Array, m_lo: Array, m_hi: Array, reach: Array
     if not kernels.COMPILED:
         return None
     out = np.empty(lo.shape[0], np.bool_)
-    _near_loop(lo, hi, m_lo, m_hi, reach, False, out)
+    # C-ordered as near's (one compiled layout)
+    _near_loop(np.ascontiguousarray(lo), np.ascontiguousarray(hi), np.ascontiguousarray(m_lo),
+               np.ascontiguousarray(m_hi), np.ascontiguousarray(reach, np.float64), False, out)
     return out
