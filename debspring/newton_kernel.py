@@ -44,6 +44,10 @@ Array = NDArray[np.float64]
 
 _NO_EXTRA = np.zeros((0, 2))
 _NO_START = np.zeros(0)   # solve's "no warm start" for _newton
+# _evaluate's flag in compiled callers as np.bool_, not the literals True and False:
+# numba compiles a callee once for each literal it is passed, and the card step would be
+# compiled twice into each caller (and loaded twice at its first call)
+_JACOBIAN, _NO_JACOBIAN = np.bool_(True), np.bool_(False)
 
 
 def _friction(v, midpoint, nodal, blocks_in, term, tdv):
@@ -207,7 +211,7 @@ def _backtrack(ext, args, scale, x, dx, merit):
     alpha = 0.5
     for _ in range(11):
         trial = x + alpha * dx
-        m = _merit(_evaluate(trial, False, ext, args, _NO_EXTRA)[0], scale)
+        m = _merit(_evaluate(trial, _NO_JACOBIAN, ext, args, _NO_EXTRA)[0], scale)
         if m <= (1.0 - 1e-4 * alpha) * merit:
             return trial
         if m < best_merit:
@@ -231,11 +235,11 @@ def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_s
     is :func:`_tolerance` of the first scaled residual at x0, a warm start's too
     (StepProblem.cold_tolerance: its residual at x0, without the Jacobian)."""
     x = start.copy() if start.shape[0] else x0.copy()
-    r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+    r, f, jac = _evaluate(x, _JACOBIAN, ext, args, _NO_EXTRA)
     merit = _merit(r, scale)
     norm = kick = _norm(r, scale)
     if start.shape[0]:
-        kick = _norm(_evaluate(x0, False, ext, args, _NO_EXTRA)[0], scale)
+        kick = _norm(_evaluate(x0, _NO_JACOBIAN, ext, args, _NO_EXTRA)[0], scale)
     tol = _tolerance(tol_terms, kick)
     best_x, best_merit, best_dx = x, np.inf, x
     have_best = False
@@ -250,7 +254,7 @@ def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_s
             if not (line_search and stalled):
                 return x, it, np.nan, False, f
             x = _backtrack(ext, args, scale, best_x, best_dx, best_merit)
-            r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+            r, f, jac = _evaluate(x, _JACOBIAN, ext, args, _NO_EXTRA)
             merit = _merit(r, scale)
             norm, stalled = _norm(r, scale), 0
             continue
@@ -258,14 +262,14 @@ def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_s
             best_x, best_merit, best_dx, stalled, have_best = x, merit, dx, 0, True
         # the watchdog step (newton._watchdog_step)
         x = x + dx
-        r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+        r, f, jac = _evaluate(x, _JACOBIAN, ext, args, _NO_EXTRA)
         merit = _merit(r, scale)
         if line_search and not merit <= (1.0 - 1e-4) * best_merit:
             if stalled < WATCHDOG and np.isfinite(merit):
                 stalled += 1
             else:
                 x = _backtrack(ext, args, scale, best_x, best_dx, best_merit)
-                r, f, jac = _evaluate(x, True, ext, args, _NO_EXTRA)
+                r, f, jac = _evaluate(x, _JACOBIAN, ext, args, _NO_EXTRA)
                 merit = _merit(r, scale)
                 stalled = 0
         previous, norm = norm, _norm(r, scale)

@@ -68,7 +68,8 @@ def _linearise(rows, lam, xs, terms, scales, tols, tol_terms, ratio, fs):
     for k in range(n_cards):
         own, A, D, normal_D, cols = rows[k]
         extra = dense_kernels._mv(D.T, lam[own]).reshape((-1, 2))
-        r, f, ab = newton_kernel._evaluate(xs[k].copy(), True, terms[k][0], terms[k][1], extra)
+        r, f, ab = newton_kernel._evaluate(xs[k].copy(), newton_kernel._JACOBIAN, terms[k][0],
+                                            terms[k][1], extra)
         norm = newton_kernel._norm(r, scales[k])
         if not np.isfinite(norm):
             return False, False, lins_r, lins_ab

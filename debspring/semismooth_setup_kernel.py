@@ -174,7 +174,8 @@ def _cold_tolerances(cards, beam, scales, tol_terms, warm, extras, has_extra):
             continue
         ext, args = semismooth_kernel._card(k, cards, beam)
         extra = extras[k] if has_extra[k] else np.zeros((0, 2))
-        r = newton_kernel._evaluate(args[18].copy().reshape(-1), False, ext, args, extra)[0]
+        r = newton_kernel._evaluate(args[18].copy().reshape(-1), newton_kernel._NO_JACOBIAN,
+                                   ext, args, extra)[0]
         kick = newton_kernel._norm(r, scales[k])
         rtol, v_scale, floor = tol_terms[k]
         tols[k] = rtol * (kick if kick > v_scale else v_scale) + floor   # Python's max
