@@ -154,23 +154,25 @@ def _evaluate(x, jacobian, ext, args, extra):
     codes, scalars, nodal, blocks_in, hand = ext
     n = q_base.shape[0]
     v1 = x.reshape((n, 2))
-    q = q_base + beta_h * v1
-    v = v_base + theta * v1
-    force = np.empty((n, 2))
-    dq, dv = np.empty((n, 2, 2)), np.empty((n, 2, 2))
+    # q, v, the external force and f in one allocation, dq and dv in another: each
+    # allocation site brings error constants of its own, loaded at every caller's first
+    # call (q = q_base + beta_h v1, v = v_base + theta v1 as NumPy computes them)
+    nodal_out, blocks = np.empty((4, n, 2)), np.empty((2, n, 2, 2))
+    q, v, force, f = nodal_out[0], nodal_out[1], nodal_out[2], nodal_out[3]
+    for i in range(n):
+        for a in range(2):
+            q[i, a] = q_base[i, a] + beta_h * v1[i, a]
+            v[i, a] = v_base[i, a] + theta * v1[i, a]
+    dq, dv = blocks[0], blocks[1]
     has_dq, has_dv = _external(codes, scalars, nodal, blocks_in, hand, masses, q, v, force,
                                dq, dv)
-    no_blocks = np.empty((0, 2, 2))
-    if jacobian:
-        ab = np.empty((STORAGE_ROWS, 2 * n))
-        if not has_dq:
-            dq = no_blocks
-        if not has_dv:
-            dv = no_blocks
-    else:
-        ab = np.empty((STORAGE_ROWS, 0))
-        dq = dv = no_blocks
-    r, f = np.empty(2 * n), np.empty((n, 2))
+    no_blocks = blocks[0, :0]
+    if not (jacobian and has_dq):
+        dq = no_blocks
+    if not (jacobian and has_dv):
+        dv = no_blocks
+    ab = np.empty((STORAGE_ROWS, 2 * n if jacobian else 0))
+    r = np.empty(2 * n)
     step_kernel._card_step(mode, q, v, q0, q_end_base, beta_end_h, rest, lv, EA, EI, natural,
                            measure, ub0, bea, bei, scale, jacobian, c, v1, force,
                            extra, dq, dv, beta_h, theta, masses, v_hat, gh,
@@ -184,10 +186,12 @@ def _band_solve(gbsv, ab, rhs):
     n = ab.shape[1]
     lu = ab.T.copy()            # (n, 16) row-major: the (16, n) column-major array LAPACK reads
     b = rhs.copy()
-    ints = np.array([n, HALF_BANDWIDTH, HALF_BANDWIDTH, 1, STORAGE_ROWS, n, 0], np.int32)
-    pivots = np.empty(n, np.int32)
+    # gbsv's integer arguments, then its pivots: one allocation (fewer error constants)
+    ints = np.empty(7 + n, np.int32)
+    ints[0], ints[1], ints[2], ints[3] = n, HALF_BANDWIDTH, HALF_BANDWIDTH, 1
+    ints[4], ints[5], ints[6] = STORAGE_ROWS, n, 0
     gbsv(ints[0:].ctypes.data, ints[1:].ctypes.data, ints[2:].ctypes.data,
-         ints[3:].ctypes.data, lu.ctypes.data, ints[4:].ctypes.data, pivots.ctypes.data,
+         ints[3:].ctypes.data, lu.ctypes.data, ints[4:].ctypes.data, ints[7:].ctypes.data,
          b.ctypes.data, ints[5:].ctypes.data, ints[6:].ctypes.data)
     if ints[6] > 0:
         b[:] = np.nan
@@ -195,8 +199,33 @@ def _band_solve(gbsv, ab, rhs):
 
 
 def _norm(r, scale):
-    """max |scale r|, NaN where an entry is (as NumPy's max)."""
-    return np.abs(r * scale).max() if r.shape[0] else 0.0
+    """max |scale r|, the first NaN where an entry is one (NumPy's max propagates it);
+    a loop, not np.abs(r * scale).max(): no temporaries, no error constants of theirs."""
+    top = 0.0
+    for i in range(r.shape[0]):
+        a = abs(r[i] * scale[i])
+        if a != a:
+            return a
+        if a > top:
+            top = a
+    return top
+
+
+def _max_abs(a):
+    """np.abs(a).max() of a finite ``a``, without its temporary (0 where empty)."""
+    top = 0.0
+    for i in range(a.shape[0]):
+        if abs(a[i]) > top:
+            top = abs(a[i])
+    return top
+
+
+def _finite(a):
+    """np.isfinite(a).all(), without its temporary."""
+    for i in range(a.shape[0]):
+        if not np.isfinite(a[i]):
+            return False
+    return True
 
 
 def _merit(r, scale):
@@ -250,7 +279,7 @@ def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_s
         if norm <= tol:
             return x, it - 1, norm, True, f
         dx = _band_solve(gbsv, jac, -r)
-        if not np.isfinite(dx).all():
+        if not _finite(dx):
             if not (line_search and stalled):
                 return x, it, np.nan, False, f
             x = _backtrack(ext, args, scale, best_x, best_dx, best_merit)
@@ -273,7 +302,7 @@ def _newton(gbsv, ext, args, x0, start, scale, tol_terms, max_iterations, line_s
                 merit = _merit(r, scale)
                 stalled = 0
         previous, norm = norm, _norm(r, scale)
-        if norm <= 100.0 * tol and (np.abs(dx).max() <= step_tol or norm > STAGNATION * previous):
+        if norm <= 100.0 * tol and (_max_abs(dx) <= step_tol or norm > STAGNATION * previous):
             return x, it, norm, True, f
     return x, max_iterations, norm, norm <= tol, f
 
@@ -300,6 +329,8 @@ if _COMPILED:
     _evaluate = _nb.njit(cache=True)(_evaluate)
     _band_solve = _nb.njit(cache=True)(_band_solve)
     _norm = _nb.njit(cache=True)(_norm)
+    _max_abs = _nb.njit(cache=True)(_max_abs)
+    _finite = _nb.njit(cache=True)(_finite)
     _merit = _nb.njit(cache=True)(_merit)
     _backtrack = _nb.njit(cache=True)(_backtrack)
     _tolerance = _nb.njit(cache=True)(_tolerance)

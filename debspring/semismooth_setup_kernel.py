@@ -262,9 +262,9 @@ def _stack_pair(first, second, n_cards):
              np.zeros(K, np.int64), np.zeros((K, T), np.int64), np.zeros(K, np.int64),
              np.zeros((K, T, 2)), np.zeros((K, T, n, 2, 3)), np.zeros((K, T, n, 2, 4)),
              np.zeros((K, 10)))
-    _put(0, first[0], a0, cards)
-    if K == 2:
-        _put(1, second[0], second[1], cards)
+    for k in range(K):      # k not a literal: one compiled _put, not one per card index
+        terms = first if k == 0 else second
+        _put(k, terms[0], terms[1], cards)
     return cards, (a0[4], a0[5], float(a0[6]), float(a0[7]), a0[8], int(a0[9]), a0[17])
 
 

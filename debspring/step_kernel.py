@@ -71,7 +71,8 @@ def _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hess
     gradient's Jacobian d/dq1, as :mod:`debspring.discrete_gradient` returns it)."""
     if mode != DISCRETE_GRADIENT:
         edges = q_eval[1:] - q_eval[:-1]
-        es, eb = np.empty(fs.shape[0]), np.empty(fb.shape[0])
+        energies = np.empty(fs.shape[0] + fb.shape[0])     # not used: the loops' outputs
+        es, eb = energies[:fs.shape[0]], energies[fs.shape[0]:]
         if mode == EVALUATE:
             kernels._stretch_loop(edges, rest, EA, hessian, es, fs, js)
         else:
@@ -115,23 +116,27 @@ def _card_step(mode, q_eval, v_eval, q0, q_end_base, beta_end_h, rest, lv, EA, E
         q1 = q_end_base + beta_end_h * v1
     ne = n - 1
     nh, nbh = (ne, ne - 1) if hessian else (0, 0)
-    fs, js = np.empty((ne, 4)), np.empty((nh, 4, 4))
-    fb, jb = np.empty((ne - 1, 6)), np.empty((nbh, 6, 6))
+    # the elastic and the dashpot arrays of each shape in one allocation: numba compiles
+    # every allocation site with error constants of its own, which it loads at the first
+    # call of every function this one is compiled into
+    edge_f, bend_f = np.empty((2, ne, 4)), np.empty((2, ne - 1, 6))
+    edge_j, bend_j = np.empty((3, nh, 4, 4)), np.empty((3, nbh, 6, 6))
+    grads = np.zeros((2, 2 * n))
+    fs, js, fb, jb, g = edge_f[0], edge_j[0], bend_f[0], bend_j[0], grads[0]
     _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hessian,
              fs, js, fb, jb)
-    g = np.zeros(2 * n)
     _add_gradient(g, fs)
     _add_gradient(g, fb)
     damped = beta_EA != 0.0 or beta_EI != 0.0
     if damped:
-        gd = np.zeros(2 * n)
-        ga, da, sa = np.empty((ne, 4)), np.empty((nh, 4, 4)), np.empty((nh, 4, 4))
+        gd = grads[1]
+        ga, da, sa = edge_f[1], edge_j[1], edge_j[2]
         dashpot_kernels._dashpot_loop(q_eval, v_eval, rest, beta_EA, hessian, ga, da, sa)
         _add_gradient(gd, ga)
         if hessian:
             _with_dashpots(js, da, sa, scale)
         if beta_EI > 0.0:
-            gb, db, sb = np.empty((ne - 1, 6)), np.empty((nbh, 6, 6)), np.empty((nbh, 6, 6))
+            gb, db, sb = bend_f[1], bend_j[1], bend_j[2]
             dashpot_kernels._bend_dashpot_loop(q_eval, v_eval, lv, beta_EI, measure, hessian, gb, db, sb)
             _add_gradient(gd, gb)
             if hessian:
