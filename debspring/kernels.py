@@ -192,28 +192,47 @@ def _stretch_end_loop(e0, e1, rest, EA, hessian, energy, force, jac):
                         hessian)
 
 
+def _differences(q, out):
+    """out[e] = q[e + 1] - q[e] (E, 2): a chain's edge vectors, q[1:] - q[:-1]."""
+    for e in range(out.shape[0]):
+        for a in range(2):
+            out[e, a] = q[e + 1, a] - q[e, a]
+
+
+#: hessian=False for a compiled callee: np.bool_, not the literal False, for which numba
+#: would compile (and every caller load) a second copy of the callee
+_NO_HESSIAN = np.bool_(False)
+
+
 def _midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, us0, ub0, hessian, tiny,
                    fs, js, fb, jb):
     """Both element discrete gradients between q0 and q1 in one compiled call; returns the
     stretching and bending energies at q1 (``us0`` is not needed: the stretching form is
     closed)."""
-    ne = q0.shape[0] - 1
-    qm = 0.5 * (q0 + q1)
-    em = qm[1:] - qm[:-1]
-    e1 = q1[1:] - q1[:-1]
-    d = q1 - q0
-    us1 = np.empty(ne)
-    _stretch_invariant_loop(q0[1:] - q0[:-1], e1, rest, EA, hessian, us1, fs, js)
-    nb = ne - 1
+    n = q0.shape[0]
+    ne, nb = n - 1, n - 2
     nbh = nb if hessian else 0
-    eb_m, gb_m, hb_m = np.empty(nb), np.empty((nb, 6)), np.empty((nbh, 6, 6))
-    ub1, gb_1, none6 = np.empty(nb), np.empty((nb, 6)), np.empty((0, 6, 6))
+    # loops into a few shared allocations, not array expressions: numba compiles each
+    # expression and allocation to long code that every caller links in and loads
+    chain = np.empty((4, n, 2))     # the midpoint positions, the edges of q0, q1 and qm
+    qm, e0, e1, em = chain[0], chain[1, :ne], chain[2, :ne], chain[3, :ne]
+    for i in range(n):
+        for a in range(2):
+            qm[i, a] = 0.5 * (q0[i, a] + q1[i, a])
+    _differences(q0, e0)
+    _differences(q1, e1)
+    _differences(qm, em)
+    energies = np.empty(ne + 2 * nb)  # us1 (at q1), the bending at qm, ub1 (at q1)
+    us1, eb_m, ub1 = energies[:ne], energies[ne:ne + nb], energies[ne + nb:]
+    rows = np.empty((3, nb, 6))       # the bending gradients at qm and q1, q1 - q0 by element
+    gb_m, gb_1, db = rows[0], rows[1], rows[2]
+    hb_m = np.empty((nbh, 6, 6))
+    _stretch_invariant_loop(e0, e1, rest, EA, hessian, us1, fs, js)
     _bend_loop(em, lv, EI, natural, measure, hessian, eb_m, gb_m, hb_m)
-    _bend_loop(e1, lv, EI, natural, measure, False, ub1, gb_1, none6)
-    db = np.empty((nb, 6))
+    _bend_loop(e1, lv, EI, natural, measure, _NO_HESSIAN, ub1, gb_1, hb_m[:0])
     for e in range(nb):
         for j in range(6):
-            db[e, j] = d[e + j // 2, j % 2]
+            db[e, j] = q1[e + j // 2, j % 2] - q0[e + j // 2, j % 2]
     _gradient_loop(ub0, ub1, gb_m, gb_1, hb_m, db, 3, hessian, tiny, fb, jb)
     return us1.sum(), ub1.sum()
 
@@ -238,6 +257,7 @@ if COMPILED:
     _edge_block = numba.njit(cache=True, inline="always")(_edge_block)
     _measure = numba.njit(cache=True, inline="always")(_measure)
     _mid_edge_force = numba.njit(cache=True, inline="always")(_mid_edge_force)
+    _differences = numba.njit(cache=True)(_differences)
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)

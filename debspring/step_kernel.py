@@ -70,14 +70,19 @@ def _elastic(mode, q_eval, q0, q1, rest, lv, EA, EI, natural, measure, ub0, hess
     ``hessian``, their Jacobians js, jb (the Hessians at q_eval, or twice the discrete
     gradient's Jacobian d/dq1, as :mod:`debspring.discrete_gradient` returns it)."""
     if mode != DISCRETE_GRADIENT:
-        edges = q_eval[1:] - q_eval[:-1]
-        energies = np.empty(fs.shape[0] + fb.shape[0])     # not used: the loops' outputs
-        es, eb = energies[:fs.shape[0]], energies[fs.shape[0]:]
+        ne = fs.shape[0]
+        # q_eval's edges, then q0's, by a loop into one allocation (an array expression
+        # compiles to long code that every caller links in and loads)
+        edges = np.empty((2, ne, 2))
+        kernels._differences(q_eval, edges[0])
+        energies = np.empty(ne + fb.shape[0])     # not used: the loops' outputs
+        es, eb = energies[:ne], energies[ne:]
         if mode == EVALUATE:
-            kernels._stretch_loop(edges, rest, EA, hessian, es, fs, js)
+            kernels._stretch_loop(edges[0], rest, EA, hessian, es, fs, js)
         else:
-            kernels._stretch_end_loop(q0[1:] - q0[:-1], edges, rest, EA, hessian, es, fs, js)
-        kernels._bend_loop(edges, lv, EI, natural, measure, hessian, eb, fb, jb)
+            kernels._differences(q0, edges[1])
+            kernels._stretch_end_loop(edges[1], edges[0], rest, EA, hessian, es, fs, js)
+        kernels._bend_loop(edges[0], lv, EI, natural, measure, hessian, eb, fb, jb)
         return
     # (its us0 is not used: ub0 stands in, the type it was compiled for)
     kernels._midpoint_loop(q0, q1, rest, lv, EA, EI, natural, measure, ub0, ub0, hessian,
@@ -112,8 +117,11 @@ def _card_step(mode, q_eval, v_eval, q0, q_end_base, beta_end_h, rest, lv, EA, E
     discrete gradient's end positions are q1 = q_end_base + beta_end_h v1."""
     n = q_eval.shape[0]
     q1 = q_eval
-    if mode == DISCRETE_GRADIENT:
-        q1 = q_end_base + beta_end_h * v1
+    if mode == DISCRETE_GRADIENT:      # q_end_base + beta_end_h v1, by a loop (_elastic)
+        q1 = np.empty((n, 2))
+        for i in range(n):
+            for a in range(2):
+                q1[i, a] = q_end_base[i, a] + beta_end_h * v1[i, a]
     ne = n - 1
     nh, nbh = (ne, ne - 1) if hessian else (0, 0)
     # the elastic and the dashpot arrays of each shape in one allocation: numba compiles
