@@ -92,10 +92,20 @@ def _reset_loop(X, V, W, n_moving, la, node, lb, seg, t, normal, thickness, dt, 
             continue
         for p in range(len(idx)):
             H[p, p] += compliance * biggest
-        p_all = np.linalg.solve(H, target[idx] - approach[idx])
-        if np.all(p_all >= 0.0):
+        # loops, not target[idx] - approach[idx], np.all(p_all >= 0) and impulse[idx] =
+        # p_all: numba compiles array expressions and fancy indexing to long code
+        # (broadcasting, its error text) that is loaded at the first call
+        rhs = np.empty(len(idx))
+        for p in range(len(idx)):
+            rhs[p] = target[idx[p]] - approach[idx[p]]
+        p_all = np.linalg.solve(H, rhs)
+        positive = True
+        for p in range(len(idx)):
+            positive = positive and p_all[p] >= 0.0
+        if positive:
             _apply(W, n_moving, la, node, lb, seg, t, normal, idx, p_all, out)
-            impulse[idx] = p_all
+            for p in range(len(idx)):
+                impulse[idx[p]] = p_all[p]
             return True
         for p in range(len(idx)):
             if p_all[p] < 0.0:

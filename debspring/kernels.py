@@ -199,6 +199,25 @@ def _differences(q, out):
             out[e, a] = q[e + 1, a] - q[e, a]
 
 
+def _mean(a, b):
+    """0.5 (a + b) of (N, 2) arrays, by a loop: numba compiles an array expression to a
+    long broadcasting loop, with its error text, that every caller links in and loads."""
+    out = np.empty((a.shape[0], 2))
+    for i in range(a.shape[0]):
+        for d in range(2):
+            out[i, d] = 0.5 * (a[i, d] + b[i, d])
+    return out
+
+
+def _difference(a, b):
+    """a - b of (N, 2) arrays, by a loop (as :func:`_mean`)."""
+    out = np.empty((a.shape[0], 2))
+    for i in range(a.shape[0]):
+        for d in range(2):
+            out[i, d] = a[i, d] - b[i, d]
+    return out
+
+
 #: hessian=False for a compiled callee: np.bool_, not the literal False, for which numba
 #: would compile (and every caller load) a second copy of the callee
 _NO_HESSIAN = np.bool_(False)
@@ -258,6 +277,8 @@ if COMPILED:
     _measure = numba.njit(cache=True, inline="always")(_measure)
     _mid_edge_force = numba.njit(cache=True, inline="always")(_mid_edge_force)
     _differences = numba.njit(cache=True)(_differences)
+    _mean = numba.njit(cache=True)(_mean)
+    _difference = numba.njit(cache=True)(_difference)
     _stretch_loop = numba.njit(cache=True)(_stretch_loop)
     _bend_loop = numba.njit(cache=True)(_bend_loop)
     _gradient_loop = numba.njit(cache=True)(_gradient_loop)

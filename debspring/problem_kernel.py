@@ -45,7 +45,9 @@ def _setup(projector, velocity, v_pred, coulomb, coulomb_blocks, masses):
     for i in range(n):
         if flags[i]:
             held[k] = i
-            s_held[k] = projector[i]
+            for a in range(2):          # loops, not array assignments: numba compiles
+                for b in range(2):      # those to long broadcasting code with error text
+                    s_held[k, a, b] = projector[i, a, b]
             for a in range(2):
                 acc = 0.0               # einsum's sum: products added to a zero
                 acc += projector[i, a, 0] * v_pred[i, 0]
@@ -69,7 +71,9 @@ def _setup(projector, velocity, v_pred, coulomb, coulomb_blocks, masses):
     ok = True
     for j in range(coulomb.shape[0]):
         node = coulomb[j]
-        c_blocks[j] = coulomb_blocks[j] * masses[node]
+        for a in range(2):
+            for b in range(2):
+                c_blocks[j, a, b] = coulomb_blocks[j, a, b] * masses[node]
         at = 0                          # its row among the held (sorted) nodes
         while at < count and held[at] < node:
             at += 1
@@ -97,7 +101,8 @@ def _finish(masses, v1, v_pred, gh, f, q_end_base, beta_end_h):
 def _bend_energies(q0, lv, EI, natural, measure):
     """The bending energies (N-2,) J at positions q0 (N, 2) m: ``kernels.bend``'s loop on
     q0's edges, without its Python wrapper."""
-    edges = q0[1:] - q0[:-1]
+    edges = np.empty((q0.shape[0] - 1, 2))
+    kernels._differences(q0, edges)     # q0[1:] - q0[:-1], without an array expression
     n = edges.shape[0] - 1
     energy = np.empty(n)
     kernels._bend_loop(edges, lv, EI, natural, measure, False, energy, np.empty((n, 6)),

@@ -89,7 +89,8 @@ def _elastic(q, consts):
     (N-1, 4) and bending (N-2, 6), N: :meth:`debspring.beam.DiscreteBeam.elements`."""
     n = q.shape[0]
     rest, lv, natural, _, _ = _beam(consts, n)
-    edges = q[1:] - q[:-1]
+    edges = np.empty((n - 1, 2))     # loops, not array expressions (kernels._mean)
+    kernels._differences(q, edges)
     es, gs = np.empty(n - 1), np.empty((n - 1, 4))
     eb, gb = np.empty(n - 2), np.empty((n - 2, 6))
     kernels._stretch_loop(edges, rest, consts[_EA], False, es, gs, np.empty((0, 4, 4)))
@@ -114,12 +115,14 @@ def _curvature(q0, q1, invariant, consts):
     (:meth:`debspring.spring.budget.Books.curvature_term`)."""
     u1, gs, gb = _elastic(q1, consts)
     u0 = _elastic(q0, consts)[0]
-    dq = q1 - q0
+    dq = kernels._difference(q1, q0)
     bend = _element_dot(gb, 6, dq)
     if not invariant:
         return _element_dot(gs, 4, dq) + bend - (u1 - u0)
     n = q1.shape[0]
-    e0, e1 = q0[1:] - q0[:-1], q1[1:] - q1[:-1]
+    e0, e1 = np.empty((n - 1, 2)), np.empty((n - 1, 2))
+    kernels._differences(q0, e0)
+    kernels._differences(q1, e1)
     g_end = np.empty((n - 1, 4))
     kernels._stretch_end_loop(e0, e1, _beam(consts, n)[0], consts[_EA], False, np.empty(n - 1),
                               g_end, np.empty((0, 4, 4)))
@@ -216,7 +219,7 @@ def _checks(q0, q1, v0, v_start, v1, impulse, reaction, dt, midpoint, invariant,
     curvature = np.nan if midpoint else _curvature(q0, q1, invariant, consts)
     normal = friction = gain = 0.0
     if obstacles:
-        v = 0.5 * (v_start + v1) if midpoint else v1      # Scheme.point's
+        v = kernels._mean(v_start, v1) if midpoint else v1      # Scheme.point's
         if modes.shape[0]:
             normal, friction = _obstacle_work(modes, normals, reaction, v, dt, held, node_normal)
         gain = _gain(node_normal, impulse, v0, dt, _beam(consts, n)[3])
@@ -271,8 +274,8 @@ def _account(q0, q1, v_start, v1, reaction, held, dt, midpoint, curvature, hands
     no obstacle holds (``held`` (N,) or empty: none); ``rate`` the viscous damping, 1/s."""
     n = q1.shape[0]
     masses = _beam(consts, n)[3]
-    q = 0.5 * (q0 + q1) if midpoint else q1
-    v = 0.5 * (v_start + v1) if midpoint else v1
+    q = kernels._mean(q0, q1) if midpoint else q1
+    v = kernels._mean(v_start, v1) if midpoint else v1
     numerical = 0.0
     if not midpoint:        # implicit Euler's energy identity: 1/2 m |dv|^2 + curvature
         for i in range(n):
