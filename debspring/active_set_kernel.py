@@ -20,8 +20,11 @@ def _decide(g, soft, rho, have_rho, friction, pinned, active, stick, slip, lam_n
     m = active.shape[0]
     if m == 0:
         return False
-    g_n = g[:m] + soft[:m] * lam_n
-    may = switches < max_switches
+    # loops, not array expressions (numba compiles those to long broadcasting code)
+    g_n, may = np.empty(m), np.empty(m, np.bool_)
+    for i in range(m):
+        g_n[i] = g[i] + soft[i] * lam_n[i]
+        may[i] = switches[i] < max_switches
     if not have_rho:
         changed = False
         for i in range(m):
@@ -32,7 +35,9 @@ def _decide(g, soft, rho, have_rho, friction, pinned, active, stick, slip, lam_n
                 switches[i] += 1
                 changed = True
         return changed
-    sigma_n = lam_n - rho * g_n
+    sigma_n = np.empty(m)
+    for i in range(m):
+        sigma_n[i] = lam_n[i] - rho[i] * g_n[i]
     new_active = np.empty(m, np.bool_)
     new_stick, new_slip = stick.copy(), slip.copy()
     for i in range(m):

@@ -212,11 +212,15 @@ def _norm(r, scale):
 
 
 def _max_abs(a):
-    """np.abs(a).max() of a finite ``a``, without its temporary (0 where empty)."""
+    """np.abs(a).max(), without its temporary: the first NaN where an entry is one (as
+    NumPy's max), 0 where ``a`` is empty."""
     top = 0.0
     for i in range(a.shape[0]):
-        if abs(a[i]) > top:
-            top = abs(a[i])
+        v = abs(a[i])
+        if v != v:
+            return v
+        if v > top:
+            top = v
     return top
 
 

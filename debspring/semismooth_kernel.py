@@ -47,7 +47,9 @@ def _card(k, cards, beam):
 
 def _rates(xs, A_alls, wheres, c):
     """The candidate rows' rates g = sum_k A_k x_k - c (semismooth._Rates.__call__)."""
-    g = -c.copy()
+    g = np.empty(c.shape[0])    # -c, by a loop (numba's array expressions are long code)
+    for i in range(c.shape[0]):
+        g[i] = -c[i]
     for k in range(len(A_alls)):
         own_all = np.flatnonzero(wheres[k] >= 0)
         ax = dense_kernels._mv(A_alls[k], xs[k])
@@ -94,7 +96,7 @@ def _row_residual(rows, at, lam, soft, c, xs):
         ax = dense_kernels._mv(A, xs[k])
         for j in range(len(own)):
             rr[own[j]] += ax[j]
-        v_scale = max(v_scale, np.abs(xs[k]).max())
+        v_scale = max(v_scale, newton_kernel._max_abs(xs[k]))
     return rr, v_scale
 
 
@@ -105,7 +107,7 @@ def _forces(rows, lam, normals, tangentials):
         own, A, D, normal_D, cols = rows[k]
         full = dense_kernels._mv(D.T, lam[own]).reshape((-1, 2))
         normals[k] = dense_kernels._mv(normal_D.T, lam[own]).reshape((-1, 2))
-        tangentials[k] = full - normals[k]
+        tangentials[k] = kernels._difference(full, normals[k])
 
 
 def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
@@ -113,7 +115,9 @@ def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
     multipliers' update through the Schur complement; (ok, dlam, |diag H|)."""
     n_rows = len(at)
     H = np.zeros((n_rows, n_rows))
-    rhs = -rr
+    rhs = np.empty(n_rows)       # -rr, by a loop (as _rates)
+    for j in range(n_rows):
+        rhs[j] = -rr[j]
     subs = [np.zeros((0, 0)) for _ in range(len(rows))]
     for k in range(len(rows)):
         own, A, D, normal_D, cols = rows[k]
@@ -138,7 +142,9 @@ def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
     dlam = np.linalg.solve(H, rhs) if n_rows else rhs
     for k in range(len(rows)):
         s = subs[k]
-        xs[k] = xs[k] + s[0] + dense_kernels._mv(s[1:].T, dlam[rows[k][0]])   # a row of (K, 2N)
+        step = dense_kernels._mv(s[1:].T, dlam[rows[k][0]])
+        for i in range(xs.shape[1]):          # xs[k] + s[0] + step, a row of (K, 2N)
+            xs[k, i] = xs[k, i] + s[0, i] + step[i]
     return True, dlam, diag
 
 
@@ -166,7 +172,9 @@ def _stiffness(at, m, diag, rho):
         if at[j] < m:
             inv[q] = 1.0 / max(diag[j], 1e-300)
             q += 1
-    rho[:] = dense_kernels._pairwise_sum(inv) / count
+    mean = dense_kernels._pairwise_sum(inv) / count
+    for i in range(rho.shape[0]):
+        rho[i] = mean
     q = 0
     for j in range(len(at)):
         if at[j] < m:
@@ -217,8 +225,9 @@ def _iterate(gbsv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, 
         stalled = it >= 2
         for k in range(n_cards):
             stalled = stalled and ratio[k] <= 100.0 and ratio[k] > STAGNATION * last[k]
-        last[:] = ratio
-        worst = np.abs(rr).max() if len(rr) else 0.0
+        for k in range(n_cards):
+            last[k] = ratio[k]
+        worst = newton_kernel._max_abs(rr)
         if not moved and (done or stalled) and worst <= 1e-9 * max(v_scale, 1e-6):
             _forces(rows, lam, normals, tangentials)
             return CONVERGED, it, fs, normals, tangentials
@@ -227,7 +236,9 @@ def _iterate(gbsv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, 
         ok, dlam, diag = _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs)
         if not ok:
             return FAILED, it, fs, normals, tangentials
-        _take(at, m, lam + dlam, lam_n, lam_t)
+        for j in range(len(at)):                # lam + dlam, in place
+            lam[j] = lam[j] + dlam[j]
+        _take(at, m, lam, lam_n, lam_t)
         have_rho = _stiffness(at, m, diag, rho) or have_rho
     return FAILED, max_iterations, fs, normals, tangentials
 

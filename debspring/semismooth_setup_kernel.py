@@ -214,9 +214,11 @@ def _solve(gbsv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, id
     f_set = np.zeros(n_cards, np.bool_)
     for k in range(n_cards):
         if fs[k].shape[0]:
-            f_out[k], f_set[k] = fs[k], True
+            _fill(f_out[k], fs[k])
+            f_set[k] = True
         if normals[k].shape[0]:
-            n_out[k], t_out[k] = normals[k], tangentials[k]
+            _fill(n_out[k], normals[k])
+            _fill(t_out[k], tangentials[k])
     m = active.shape[0]
     out_n, out_t = np.zeros(m), np.zeros(m)
     for i in range(m):
@@ -229,23 +231,41 @@ def _solve(gbsv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, id
 
 
 
+def _fill(dst, src):
+    """dst[...] = src of two C-ordered arrays of one shape, entry by entry: a loop, where
+    numba compiles an array assignment to long broadcasting code (and its error text)."""
+    flat, values = dst.reshape(dst.size), src.reshape(src.size)
+    for i in range(values.shape[0]):
+        flat[i] = values[i]
+
+
 def _put(k, ext, args, cards):
     """Card k's terms (``ext``, ``args``) into the stacked arrays ``cards`` (its row of
     semismooth_kernel._stack)."""
     (modes, nodes, scal, ub0s, held, s_held, n_held, coulomb, c_blocks, n_coulomb,
      codes, n_terms, scalars, nodal, blocks, hands) = cards
     modes[k] = args[0]
-    nodes[k, 0], nodes[k, 1], nodes[k, 2] = args[1], args[2], args[18]
-    nodes[k, 3], nodes[k, 4], nodes[k, 5] = args[24], args[25], args[26]
+    _fill(nodes[k, 0], args[1])
+    _fill(nodes[k, 1], args[2])
+    _fill(nodes[k, 2], args[18])
+    _fill(nodes[k, 3], args[24])
+    _fill(nodes[k, 4], args[25])
+    _fill(nodes[k, 5], args[26])
     scal[k, 0], scal[k, 1], scal[k, 2], scal[k, 3] = args[3], args[11], args[12], args[13]
     scal[k, 4], scal[k, 5], scal[k, 6], scal[k, 7] = args[14], args[15], args[16], args[19]
     if args[10].shape[0]:
-        ub0s[k] = args[10]
+        _fill(ub0s[k], args[10])
     h, cb, t = args[20].shape[0], args[22].shape[0], ext[0].shape[0]
-    held[k, :h], s_held[k, :h], n_held[k] = args[20], args[21], h
-    coulomb[k, :cb], c_blocks[k, :cb], n_coulomb[k] = args[22], args[23], cb
-    codes[k, :t], scalars[k, :t], nodal[k, :t], blocks[k, :t] = ext[0], ext[1], ext[2], ext[3]
-    hands[k], n_terms[k] = ext[4], t
+    _fill(held[k, :h], args[20])
+    _fill(s_held[k, :h], args[21])
+    _fill(coulomb[k, :cb], args[22])
+    _fill(c_blocks[k, :cb], args[23])
+    _fill(codes[k, :t], ext[0])
+    _fill(scalars[k, :t], ext[1])
+    _fill(nodal[k, :t], ext[2])
+    _fill(blocks[k, :t], ext[3])
+    _fill(hands[k], ext[4])
+    n_held[k], n_coulomb[k], n_terms[k] = h, cb, t
 
 
 def _stack_pair(first, second, n_cards):
@@ -280,8 +300,8 @@ PAIRS = True
 
 if kernels.COMPILED and newton_kernel._COMPILED:
     kernels.compile_all(globals(), ("_card_rows", "_field", "_relative", "_targets",
-        "_softness", "_start_state", "_cold_tolerances", "_solve", "_put", "_stack_pair",
-        "_solve_pair"))
+        "_softness", "_start_state", "_cold_tolerances", "_fill", "_solve", "_put",
+        "_stack_pair", "_solve_pair"))
 
 
 def _fixed(contacts, problems: dict, fixed: dict, n_nodes: int) -> tuple | None:
