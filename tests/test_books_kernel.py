@@ -23,7 +23,7 @@ from debspring.card import Card
 from debspring.contact import CONTACT, ContactSet
 from debspring.damping import axial_dashpots, bending_dashpots
 from debspring.forces import ViscousDamping
-from debspring.spring import books_kernel
+from debspring.spring import books_calls, books_kernel
 from debspring.spring.budget import Books
 from debspring.spring.results import Budget
 
@@ -89,8 +89,14 @@ def quick_steps():
             note(name, _close(a, b, scales.get(name, 0.0), SUMMED if name in scales else ENTRY))
         account(self, budget, *args)
 
-    def checked_terms(self, card, trial, dt):
-        ref, new = _both(mp, lambda: (*step_terms(self, card, trial, dt), trial.obstacle_work))
+    def checked_terms(self, card, trial, dt, system, hand_forces=()):
+        before = _entries(card.summary.budget)
+        ref, new = _both(mp, lambda: (*step_terms(self, card, trial, dt, system, hand_forces),
+                                      trial.obstacle_work))
+        # the checks' call computes the books (trial.books) and books nothing: a rejected
+        # step leaves the budget as it was
+        note("books nothing", _entries(card.summary.budget) == before)
+        note("books computed", trial.books is not None)
         if ref[0] is not None:
             q0, q1 = card.state.positions, trial.state.positions
             el = self.beam.elements(q1, False)
@@ -117,18 +123,22 @@ def quick_steps():
     return result, worst, counts
 
 
+def _entries(budget: Budget) -> dict[str, float]:
+    return {k: getattr(budget, k) for k in Budget.__dataclass_fields__}
+
+
 def _booked(account, books, args) -> dict[str, float]:
     """The entries one step adds to a zeroed budget."""
     b = Budget()
     account(books, b, *args)
-    return {k: getattr(b, k) for k in Budget.__dataclass_fields__}
+    return _entries(b)
 
 
 def test_compiled_books_are_the_reference_books_on_a_scene(quick_steps):
     result, failed, counts = quick_steps
     assert result.status == "ok"
     assert counts["hand"] > 500 and counts["curvature"] > 100 and counts["node work"] > 500
-    assert counts["steps with held nodes"] > 100
+    assert counts["steps with held nodes"] > 100 and counts["books computed"] > 500
     assert not any(failed.values()), {k: (v, counts[k]) for k, v in failed.items() if v}
     assert result.energy_closure < 1e-7
 
@@ -159,8 +169,9 @@ def test_a_node_squeezed_between_two_obstacles_shares_its_reaction_by_least_squa
     trial.obstacle_work = ref
     gain = Books.obstacle_gain(trial, v, dt, beam.masses)
     consts = books_kernel.pack(beam)
-    curv, work, given = books_kernel.checks(consts, q0, q1, v, v, v, impulse, reaction, dt,
-                                            False, False, contacts)
+    curv, work, given, books = books_calls.step(consts, q0, q1, v, v, v, impulse, reaction, dt,
+                                                False, False, contacts, None)
+    assert books is None
     assert work[:2] == pytest.approx(ref[:2], rel=1e-14)
     np.testing.assert_array_equal(work[2], ref[2])
     np.testing.assert_allclose(work[3], ref[3], rtol=1e-14, atol=0.0)

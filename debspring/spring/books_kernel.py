@@ -1,10 +1,11 @@
-"""The energy books of a card's step and the energy terms of its acceptance checks, in two
-compiled calls.
+"""The energy books of a card's step and the energy terms of its acceptance checks, in one
+compiled call.
 
 :class:`debspring.spring.budget.Books` booked a step with some sixty NumPy calls on the
 card's 25 nodes (each force's ``evaluate``, einsum dot products, the elastic energy, the
 obstacles' split of the reaction), about a microsecond each: about 1 s of the default
-scene's 7-8 s. Here the same arithmetic runs in two compiled functions a card a step:
+scene's 7-8 s. Here the same arithmetic runs in one compiled function a card a step,
+:func:`_step`, of two parts:
 
 * :func:`_checks` (``ClusterStep._accept`` and ``_watch``): implicit Euler's curvature
   term grad U(q1) . dq - dU (Hairer, Lubich & Wanner 2006, ch. VII; the invariant
@@ -13,13 +14,16 @@ scene's 7-8 s. Here the same arithmetic runs in two compiled functions a card a 
   give the card (:meth:`~debspring.spring.budget.Books.obstacle_gain`);
 * :func:`_account` (:meth:`~debspring.spring.budget.Books.account`): the work of the
   hand, the drag, the viscous and Kelvin-Voigt damping, friction and the reaction, the
-  scheme's own loss and the state energies.
+  scheme's own loss and the state energies. It needs the checks' curvature term and the
+  nodes the obstacles hold: a cluster step's checks compute its books with them, kept on
+  the trial until the step is accepted (one call a card a step, where there were two).
 
 The forces are the compiled kernels' the solver uses (the element loops of
 :mod:`debspring.kernels`, the dashpots of :mod:`debspring.dashpot_kernels`, the hand of
 :mod:`debspring.newton_kernel`): the numbers are the NumPy path's of :mod:`.budget` to
 round-off (sums taken in another order). That path stays the reference (``ENABLED``
-False, or ``DEBSPRING_KERNELS=numpy``), tests/test_books_kernel.py compares them.
+False, or ``DEBSPRING_KERNELS=numpy``), tests/test_books_kernel.py compares them. The
+Python side of the call (its arguments) is :mod:`.books_calls`.
 """
 
 from __future__ import annotations
@@ -27,9 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import contact_set_kernel, dashpot_kernels, kernels, newton_kernel, step_kernel
-from ..contact import ContactSet
-from ..hand import PDHand
+from .. import contact_set_kernel, dashpot_kernels, kernels, newton_kernel
 
 Array = NDArray[np.float64]
 
@@ -40,11 +42,6 @@ ENABLED = True
 # lengths, the (N-2,) Voronoi lengths and natural curvatures, the (N,) node masses and
 # drag coefficients
 _EA, _EI, _MEASURE, _BETA_EA, _BETA_EI, _GRAVITY, _GROUND, _HEAD = range(8)
-_NO_FORCES = np.zeros((0, 0, 2))
-_NO_MODES = np.zeros((0, 0), np.int8)
-_NO_NORMALS = np.zeros((0, 0, 2))
-_NO_HANDS = np.zeros((0, 10))
-_NO_HELD = np.zeros(0, np.bool_)
 
 
 def available() -> bool:
@@ -271,7 +268,7 @@ def _account(q0, q1, v_start, v1, reaction, held, dt, midpoint, curvature, hands
     ``hands`` (H, 10): PD hands as :func:`debspring.newton_kernel._hand` takes them;
     ``hand_forces`` and ``friction_forces`` (M, N, 2): other hand forces and the friction
     forces, N; ``reaction`` (N, 2) the constraints' reaction, N, the hand's on the nodes
-    no obstacle holds (``held`` (N,) or empty: none); ``rate`` the viscous damping, 1/s."""
+    no obstacle holds (``held`` (N,)); ``rate`` the viscous damping, 1/s."""
     n = q1.shape[0]
     masses = _beam(consts, n)[3]
     q = kernels._mean(q0, q1) if midpoint else q1
@@ -295,7 +292,7 @@ def _account(q0, q1, v_start, v1, reaction, held, dt, midpoint, curvature, hands
         friction += dt * _power(friction_forces[k], v)
     free = 0.0              # the fingers and the roller: the reaction off the obstacles
     for i in range(n):
-        if held.shape[0] == 0 or not held[i]:
+        if not held[i]:
             free += reaction[i, 0] * v[i, 0] + reaction[i, 1] * v[i, 1]
     hand += dt * free
     return (numerical, hand, dt * drag, dt * damping, friction) + _energies(q1, v1, consts)
@@ -312,87 +309,29 @@ def _energies(q, v, consts):
     return 0.5 * kinetic, _elastic(q, consts)[0], consts[_GRAVITY] * gravitational
 
 
+def _step(q0, q1, v0, v_start, v1, impulse, reaction, dt, midpoint, invariant, obstacles,
+          modes, normals, book, hands, hand_forces, rate, friction_forces, consts, held,
+          node_normal):
+    """A card's step in one call: :func:`_checks`' four terms (curvature, the obstacles'
+    normal and friction work, their gain; J), then, where ``book``, :func:`_account`'s
+    eight figures (J) with the checks' curvature term and held nodes (``held`` all False
+    without ``obstacles``: the reaction works on every node), else eight zeros. The
+    arguments are theirs."""
+    curvature, normal, friction, gain = _checks(
+        q0, q1, v0, v_start, v1, impulse, reaction, dt, midpoint, invariant, obstacles, modes,
+        normals, consts, held, node_normal)
+    if not book:
+        return curvature, normal, friction, gain, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    numerical, hand, drag, damping, work, kinetic, elastic, gravitational = _account(
+        q0, q1, v_start, v1, reaction, held, dt, midpoint, 0.0 if midpoint else curvature,
+        hands, hand_forces, rate, friction_forces, consts)
+    return (curvature, normal, friction, gain, numerical, hand, drag, damping, work, kinetic,
+            elastic, gravitational)
+
+
 if kernels.COMPILED:
-    # the helpers first: the two entry points resolve them as compiled functions
+    # the helpers first: the entry point resolves them as compiled functions (and only it
+    # is called from Python: one cache to load in a fresh process)
     kernels.compile_all(globals(), ("_beam", "_elastic", "_element_dot", "_curvature",
         "_split", "_obstacle_work", "_gain", "_power", "_losses", "_energies", "_checks",
-        "_account"))
-
-
-def _writable(a: Array) -> Array:
-    """:func:`debspring.step_kernel._writable` with the flags read once: a third of a
-    call's glue was these checks."""
-    flags = a.flags
-    if flags.c_contiguous and flags.writeable and a.dtype.type is np.float64:
-        return a
-    return step_kernel._writable(a)
-
-
-def contact_arrays(contacts: ContactSet) -> tuple[NDArray[np.int8], Array]:
-    """The obstacles' modes (K, N) and held normals (K, N, >= 2) of ``contacts`` in the
-    order of its states (its bank, :mod:`debspring.contact_bank`), or empty arrays where
-    no node is held (a card in the air)."""
-    if not contacts.any_active():       # it brings the bank up to date
-        return _NO_MODES, _NO_NORMALS
-    return contacts._mode, contacts._fb      # the bank's rows: normals in columns 0, 1
-
-
-def checks(consts: Array, q0: Array, q1: Array, v0: Array, v_start: Array, v1: Array,
-           impulse: Array, reaction: Array, dt: float, midpoint: bool, invariant: bool,
-           contacts: ContactSet | None) -> tuple[float, tuple, float]:
-    """:func:`_checks` of a card's step (positions m, velocities m/s, forces N, ``dt`` s):
-    (the curvature term J, NaN for the midpoint; the obstacle work as
-    :meth:`~debspring.spring.budget.Books.obstacle_work` returns it; what the obstacles
-    give the card, J); ``contacts`` None: the curvature term alone."""
-    w = _writable
-    modes, normals = (_NO_MODES, _NO_NORMALS) if contacts is None else contact_arrays(contacts)
-    n = len(q1)
-    # the outputs made here: an array the kernel returned would be boxed through numba's
-    # unpickling of its dtype, a few microseconds
-    held, node_normal = np.zeros(n, bool), np.zeros(n)
-    curv, normal, friction, gain = _checks(
-        w(q0), w(q1), w(v0), w(v_start), w(v1), w(impulse), w(reaction), float(dt),
-        bool(midpoint), bool(invariant), contacts is not None, modes, normals, consts, held,
-        node_normal)
-    return curv, (normal, friction, held, node_normal), gain
-
-
-def curvature(consts: Array, q0: Array, q1: Array, invariant: bool) -> float:
-    """The curvature term (J) of a step from ``q0`` to ``q1`` (N, 2), m (:func:`_curvature`)."""
-    q1 = _writable(q1)
-    return checks(consts, q0, q1, q1, q1, q1, q1, q1, 0.0, False, invariant, None)[0]
-
-
-def hand_terms(hand_forces, t: float, point, rows: dict) -> tuple[Array, Array]:
-    """The hand forces as :func:`_account` takes them: the PD hands' rows (H, 10) at
-    time ``t`` (s) (their constants kept in ``rows`` by force), and the other forces
-    evaluated (M, N, 2), N, at ``point()``: (t, q, v, masses)."""
-    if not hand_forces:
-        return _NO_HANDS, _NO_FORCES
-    hands, others = [], []
-    for f in hand_forces:
-        if type(f) is PDHand:
-            row = rows.get(id(f))
-            if row is None or row[0] is not f:
-                row = rows[id(f)] = (f, np.array([[f.node, *f._top, *f._axis, f.target,
-                                                   f.feed_forward, f.kp, f.kd, 1.0]]))
-            row[1][0, 9] = f.ramp(t)
-            hands.append(row[1])
-        else:
-            others.append(f.evaluate(*point()).force)
-    # one hand (the cluster steps'): its row as it is
-    hands = _NO_HANDS if not hands else hands[0] if len(hands) == 1 else np.concatenate(hands)
-    return hands, (np.array(others, float) if others else _NO_FORCES)
-
-
-def account(consts: Array, q0: Array, q1: Array, v_start: Array, v1: Array, reaction: Array,
-            held: NDArray[np.bool_] | None, dt: float, midpoint: bool, curvature_term: float,
-            hands: Array, hand_forces: Array, rate: float, friction_forces) -> tuple[float, ...]:
-    """:func:`_account` of a card's step (``held`` None: no node held; ``friction_forces``
-    the (N, 2) friction forces, N): (numerical, hand, drag, damping, friction forces'
-    work, kinetic, elastic, gravitational), J."""
-    w = _writable
-    friction = np.array(friction_forces, float) if friction_forces else _NO_FORCES
-    return _account(w(q0), w(q1), w(v_start), w(v1), w(reaction),
-                    _NO_HELD if held is None else held, float(dt), bool(midpoint),
-                    float(curvature_term), hands, hand_forces, float(rate), friction, consts)
+        "_account", "_step"))

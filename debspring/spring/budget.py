@@ -15,8 +15,9 @@ pairs an integrator with the quadrature under which its books close:
 * invariant Euler (:mod:`debspring.invariant_euler`): the same, with the stretching's
   share of grad U(q1) . dq taken as the scheme's force does, sum U'(s1) (s1 - s0).
 
-A step's books and its checks' energy terms take one compiled call each where numba is
-available (:mod:`.books_kernel`); the NumPy code here is their reference.
+A step's books and its checks' energy terms take one compiled call where numba is
+available (:mod:`.books_kernel`; a cluster step's in its checks, booked once accepted);
+the NumPy code here is their reference.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from ..forces import ViscousDamping
 from ..integrators import Integrator
 from ..invariant_euler import stretch_work
 from ..system import State, System
-from . import books_kernel
+from . import books_calls, books_kernel
 from .deck import CardState, Trial
 from .results import Budget
 from ..contact import tangent_of
@@ -127,7 +128,7 @@ class Books:
         the stretching's share is non-negative for any step, and only bending can make
         the term negative."""
         if books_kernel.available():
-            return books_kernel.curvature(self._constants(), q0, q1, invariant)
+            return books_calls.curvature(self._constants(), q0, q1, invariant)
         if not invariant:
             at_end = self.beam.evaluate(q1, False)
             du = self._remember(q1, at_end.energy) - self._elastic(q0)
@@ -142,10 +143,12 @@ class Books:
                 reaction: Array, dt: float, scheme: Scheme, hand_forces=(),
                 trial: Trial | None = None, curvature: float | None = None) -> None:
         """Add the step's work of every force to ``budget`` and refresh its energies
-        (``curvature``: the step's :meth:`curvature_term`, where already computed)."""
+        (``curvature``: the step's :meth:`curvature_term`, where already computed). A
+        ``trial`` whose compiled checks computed its books (:meth:`step_terms`) has them
+        booked as they are."""
         if books_kernel.available() and system.beam is self.beam:   # the packed masses
             return self._account_compiled(budget, system, s0, s1, v_start, reaction, dt, scheme,
-                                          hand_forces, trial, curvature)
+                                          hand_forces, trial)
         t, q, v = scheme.point(s0, s1, v_start)
         m = system.masses
         if not scheme.midpoint:
@@ -172,53 +175,70 @@ class Books:
             self._contacts(budget, trial, reaction, dt, v, work)
         self.energies(budget, s1)
 
-    def _account_compiled(self, budget: Budget, system: System, s0: State, s1: State,
-                          v_start: Array, reaction: Array, dt: float, scheme: Scheme,
-                          hand_forces, trial: Trial | None, curvature: float | None) -> None:
-        """:meth:`account` in one compiled call (:func:`.books_kernel.account`)."""
-        midpoint = scheme.midpoint
-        if not midpoint and curvature is None:
-            curvature = self.curvature_term(s0.positions, s1.positions, scheme.invariant)
-        t = 0.5 * (s0.t + s1.t) if midpoint else s1.t
-        m = system.masses
-        hands, others = books_kernel.hand_terms(
-            hand_forces, t, lambda: (*scheme.point(s0, s1, v_start), m), self._hand_rows)
+    def _forces(self, system: System, s0: State, s1: State, v_start: Array, scheme: Scheme,
+                hand_forces, trial: Trial | None) -> books_calls.Forces:
+        """The forces of a step's compiled books (:class:`.books_calls.Forces`): the hand
+        at the scheme's time, the system's viscous damping and the trial's friction."""
+        t = 0.5 * (s0.t + s1.t) if scheme.midpoint else s1.t
+        hands, others = books_calls.hand_terms(
+            hand_forces, t, lambda: (*scheme.point(s0, s1, v_start), system.masses),
+            self._hand_rows)
         rate = 0.0
         for f in system.forces:
             if isinstance(f, ViscousDamping):
                 rate += f.rate
-        held = friction_forces = None
-        if trial is not None:
-            ow = trial.obstacle_work or Books.obstacle_work(
-                trial, reaction, dt, scheme.point(s0, s1, v_start)[2])
-            held, friction_forces = ow[2], list(trial.friction_force.values())
-        numerical, hand, drag, damping, friction, kinetic, elastic, gravitational = \
-            books_kernel.account(self._constants(), s0.positions, s1.positions, v_start,
-                                 s1.velocities, reaction, held, dt, midpoint,
-                                 0.0 if midpoint else curvature, hands, others, rate,
-                                 friction_forces)
-        if not midpoint:
+        friction = () if trial is None else list(trial.friction_force.values())
+        return books_calls.Forces(hands, others, rate, books_calls.friction_array(friction))
+
+    def _compiled(self, system: System, s0: State, s1: State, v_start: Array, reaction: Array,
+                  dt: float, scheme: Scheme, hand_forces, trial: Trial | None, book: bool):
+        """The one compiled call of a step (:func:`.books_calls.step`): its checks' terms,
+        the obstacles' with a ``trial`` (none without), and its books where ``book``."""
+        forces = self._forces(system, s0, s1, v_start, scheme, hand_forces, trial) if book else None
+        contacts, impulse = (None, reaction) if trial is None else (trial.contacts, trial.impulse)
+        return books_calls.step(self._constants(), s0.positions, s1.positions, s0.velocities,
+                                v_start, s1.velocities, impulse, reaction, dt, scheme.midpoint,
+                                scheme.invariant, contacts, forces)
+
+    def _account_compiled(self, budget: Budget, system: System, s0: State, s1: State,
+                          v_start: Array, reaction: Array, dt: float, scheme: Scheme,
+                          hand_forces, trial: Trial | None) -> None:
+        """:meth:`account` by the compiled books: a trial's as its checks computed them,
+        else in one call (phase I; a trial the compiled checks did not book gets its
+        obstacles' work from that call too)."""
+        figures = None if trial is None else trial.books
+        if figures is None:
+            _, work, _, figures = self._compiled(system, s0, s1, v_start, reaction, dt, scheme,
+                                                 hand_forces, trial, True)
+        else:
+            work = trial.obstacle_work          # of the same call as the figures
+        numerical, hand, drag, damping, friction, kinetic, elastic, gravitational = figures
+        if not scheme.midpoint:
             budget.numerical += numerical
         budget.hand += hand
         budget.drag += drag
         budget.damping += damping
         if trial is not None:
-            budget.contact -= ow[0]
-            budget.friction -= ow[1]
+            budget.contact -= work[0]
+            budget.friction -= work[1]
             budget.friction -= friction
             budget.contact -= trial.reset_normal
         budget.kinetic, budget.elastic, budget.gravitational = kinetic, elastic, gravitational
 
-    def step_terms(self, card: CardState, trial: Trial, dt: float) -> tuple[float | None, float]:
+    def step_terms(self, card: CardState, trial: Trial, dt: float, system: System,
+                   hand_forces=()) -> tuple[float | None, float]:
         """The energy terms of the acceptance checks of ``card``'s step ``trial`` of ``dt``
-        (s): its :meth:`curvature_term` (None for the midpoint scheme) and what the
-        obstacles give it (:meth:`obstacle_gain`), J; sets ``trial.obstacle_work``."""
+        (s) under ``system`` and ``hand_forces``: its :meth:`curvature_term` (None for the
+        midpoint scheme) and what the obstacles give it (:meth:`obstacle_gain`), J; sets
+        ``trial.obstacle_work``. The compiled books compute in the same call the step's
+        books (:meth:`account`'s figures), kept as ``trial.books`` for :meth:`account`
+        to book once the step is accepted: a rejected step books nothing."""
         scheme, s0, s1 = trial.scheme, card.state, trial.state
         if books_kernel.available():
-            curv, trial.obstacle_work, given = books_kernel.checks(
-                self._constants(), s0.positions, s1.positions, s0.velocities, trial.v_start,
-                s1.velocities, trial.impulse, trial.reaction, dt, scheme.midpoint,
-                scheme.invariant, trial.contacts)
+            book = system.beam is self.beam     # the packed masses (as account asks)
+            curv, trial.obstacle_work, given, trial.books = self._compiled(
+                system, s0, s1, trial.v_start, trial.reaction, dt, scheme, hand_forces, trial,
+                book)
             return (None if scheme.midpoint else curv), given
         curv = None if scheme.midpoint else self.curvature_term(s0.positions, s1.positions,
                                                                  scheme.invariant)

@@ -127,6 +127,7 @@ class Trial:
     card_reset: float = 0.0    # J, kinetic energy change of the card-card impact reset
     next_contacts: ContactSet | None = None
     obstacle_work: tuple | None = None   # Books.obstacle_work of the step, once computed
+    books: tuple | None = None   # its compiled books (Books.step_terms), booked if accepted
 
 
 @dataclass

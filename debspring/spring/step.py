@@ -76,6 +76,11 @@ def _contact_gain(work: dict[int, tuple[float, float, float]]) -> float:
     return max(impulse + friction, impulse, friction)
 
 
+def _hand_forces(c: CardState) -> tuple:
+    """The hand forces on card ``c`` as its books take them: its hand, if any."""
+    return (c.hand,) if c.hand is not None else ()
+
+
 class ClusterStep:
     """Steps a cluster of moving cards once, accepts or rejects the step and books it.
 
@@ -186,9 +191,11 @@ class ClusterStep:
                                        time=t, dt=dt, residual=float("inf"))
             self.deck.stats["unresolved"] += 1
         self._check_crossing(moving, q0, q1, fixed, dt, last)
-        # each card's curvature term and obstacles' gain in one call (the books' kernel),
-        # judged in the checks' order below
-        terms = {c.index: self.books.step_terms(c, out.trials[c.index], dt) for c in moving}
+        # each card's curvature term and obstacles' gain, and its books for _commit, in one
+        # call (the books' kernel), judged in the checks' order below
+        terms = {c.index: self.books.step_terms(c, out.trials[c.index], dt,
+                                                out.systems[c.index], _hand_forces(c))
+                 for c in moving}
         curvature = {k: term for k, (term, _) in terms.items() if term is not None}
         forced = False
         for k, term in curvature.items():
@@ -239,10 +246,10 @@ class ClusterStep:
         """Book the accepted step and move the cards to its end."""
         for c in moving:
             trial = out.trials[c.index]
-            hand_forces = (c.hand,) if c.hand is not None else ()
+            # the books _accept's checks computed (trial.books), or the NumPy path's
             self.books.account(c.summary.budget, out.systems[c.index], c.state, trial.state,
                                trial.v_start, trial.reaction, dt, trial.scheme,
-                               hand_forces=hand_forces, trial=trial,
+                               hand_forces=_hand_forces(c), trial=trial,
                                curvature=curvature.get(c.index))
         self.books.exchange(moving, work)
         masses = self.books.masses          # the beam's property computes them each time
