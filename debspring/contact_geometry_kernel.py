@@ -88,10 +88,11 @@ if kernels.COMPILED:
 def _stacked(contacts, positions: dict[int, Array]):
     """The positions of the cards ``contacts`` name (C, N, 2) and each contact's rows
     there (-1 for a card without positions); None where they differ in node count."""
-    named = sorted((set(contacts.a.tolist()) | set(contacts.b.tolist())) & set(positions))
+    cards = set(contacts.a.tolist()) | set(contacts.b.tolist())
+    named = sorted(cards & set(positions))
     if not named or len({len(positions[k]) for k in named}) != 1:
         return None
-    at = np.full(max(int(contacts.a.max()), int(contacts.b.max())) + 1, -1, np.int64)
+    at = np.full(max(cards) + 1, -1, np.int64)
     at[named] = np.arange(len(named))
     return np.array([positions[k] for k in named], dtype=float), at[contacts.a], at[contacts.b]
 

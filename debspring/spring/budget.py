@@ -311,8 +311,9 @@ class Books:
         """The work (J) of the card-card forces of a step on each card they acted on: of
         the normal forces, of friction, and of the plastic reset of its start velocity."""
         start = {c.index: c.state for c in moving}
-        pool = [k for k, tr in trials.items() if tr.extra[0].any() or tr.extra[1].any()
-                or tr.card_reset != 0.0]
+        # count_nonzero: one C call where any() goes through NumPy's Python reductions
+        pool = [k for k, tr in trials.items() if np.count_nonzero(tr.extra[0])
+                or np.count_nonzero(tr.extra[1]) or tr.card_reset != 0.0]
         work = {}
         for k in pool:
             tr = trials[k]
