@@ -326,6 +326,7 @@ class CardForces:
                 _writable(st.q_base), _writable(st.v_base))
 
 
+_FLOAT = np.dtype(np.float64)   # compared with as a dtype: faster than with the type
 _EMPTY_AB = np.zeros((STORAGE_ROWS, 0))
 _EMPTY_FORCE = np.zeros((0, 2))
 
@@ -358,6 +359,7 @@ def _writable(a: Array) -> Array:
     """``a`` as a writable C-ordered float array, copied only where it is not one: numba
     compiles each layout and a read-only array as types of their own, and the compiled
     step is built for one."""
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+    flags = a.flags                     # (read once: each read builds an object)
+    if flags.c_contiguous and flags.writeable and a.dtype == _FLOAT:
         return a
     return np.array(a, dtype=float, order="C")
