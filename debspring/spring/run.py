@@ -28,6 +28,7 @@ from .budget import Books, make_scheme
 from .mass_modification import MassModificationContact
 from .deck import FLIGHT, HELD, PHASE_NUMBER, RELEASE, REST, CardState, Deck
 from .events import Events
+from .frozen_heap import frozen_heap
 from .obstacles import Obstacles
 from .recording import Recorder
 from .results import Budget, CardSummary, PhaseOne, SpringError, SpringResult
@@ -85,7 +86,7 @@ class CardSpring:
         """Run the scene; raises :class:`SpringError` (with the partial result) on failure
         and :class:`Interrupted` on Ctrl-C or SIGTERM, taken where a step ends
         (:mod:`.stops`)."""
-        with Stops() as stops:
+        with Stops() as stops, frozen_heap():
             return self._run(stops)
 
     def _run(self, stops: Stops) -> SpringResult:
@@ -266,4 +267,6 @@ def card_spring(scene: Scene | str | Path = "default", out: str | Path | None = 
     if scene.model.kind == "plate":
         from ..plate.spring import plate_spring
         return plate_spring(scene, out, progress, render, wall_limit)
-    return run_with_output(scene, out, progress, render, wall_limit, tolerance, estimate_error)
+    with frozen_heap():         # the set-up's full collections too, not the run's only
+        return run_with_output(scene, out, progress, render, wall_limit, tolerance,
+                               estimate_error)
