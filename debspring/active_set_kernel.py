@@ -75,30 +75,18 @@ def _decide(g, soft, rho, have_rho, friction, pinned, active, stick, slip, lam_n
 
 
 def _piece(active, stick, slip, friction, m):
-    """:func:`debspring.semismooth._piece`'s rows: (at, partner, friction_of), the active
-    contacts' normal rows, then the sticking ones' tangential rows. Loops, not
-    np.flatnonzero, a boolean index and np.concatenate: numba compiles those to long
-    generic code, loaded again at the first call of each kernel that links this one."""
-    n_active, n_stick = 0, 0
-    for i in range(m):
-        if active[i]:
-            n_active += 1
-            if friction > 0.0 and stick[i]:
-                n_stick += 1
-    n_rows = n_active + n_stick
-    at, partner = np.empty(n_rows, np.int64), np.empty(n_rows, np.int64)
-    friction_of = np.zeros(n_rows)
-    j, q = 0, n_active
-    for i in range(m):
-        if not active[i]:
-            continue
-        at[j], partner[j] = i, m + i
-        slipping = 1.0 if (not stick[i] and friction > 0.0) else 0.0
-        friction_of[j] = friction * slip[i] * slipping
-        j += 1
-        if friction > 0.0 and stick[i]:
-            at[q], partner[q] = m + i, -1
-            q += 1
+    """:func:`debspring.semismooth._piece`'s rows: (at, partner, friction_of)."""
+    idx = np.flatnonzero(active)
+    if friction > 0.0:
+        ts = idx[stick[idx]]
+    else:
+        ts = idx[:0]
+    at = np.concatenate((idx, m + ts))
+    partner = np.concatenate((m + idx, np.full(len(ts), -1, np.int64)))
+    friction_of = np.zeros(len(at))
+    for j in range(len(idx)):
+        slipping = 1.0 if (not stick[idx[j]] and friction > 0.0) else 0.0
+        friction_of[j] = friction * slip[idx[j]] * slipping
     return at, partner, friction_of
 
 
@@ -106,21 +94,14 @@ def _piece_rows(where, A_all, D_all, at, partner, friction_of, gh, held, s_held)
     """One card's part of a piece (:class:`debspring.semismooth._PieceRows`): its rows
     ``own`` among the piece's, A, D, the normal part of D, and the columns
     [0 | gh S D^T] (R_k + 1, 2N), the band solve's right-hand sides transposed."""
-    rk, ndof = 0, A_all.shape[1]
-    for j in range(len(at)):     # loops, not np.flatnonzero(where[at] >= 0) (as _piece)
-        if where[at[j]] >= 0:
-            rk += 1
-    own = np.empty(rk, np.int64)
-    q = 0
-    for j in range(len(at)):
-        if where[at[j]] >= 0:
-            own[q] = j
-            q += 1
+    sel = where[at]
+    own = np.flatnonzero(sel >= 0)
+    rk, ndof = len(own), A_all.shape[1]
     A = np.empty((rk, ndof))
     D = np.empty((rk, ndof))
     normal_D = np.empty((rk, ndof))
     for j in range(rk):
-        row = where[at[own[j]]]
+        row = sel[own[j]]
         normal = partner[own[j]] >= 0
         t_row = where[partner[own[j]]] if normal else where[at[own[j]]]
         fo = friction_of[own[j]]

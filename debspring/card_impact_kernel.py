@@ -61,22 +61,6 @@ def _delassus(W, n_moving, la, node, lb, seg, t, normal, idx):
     return H
 
 
-def _flatnonzero(mask):
-    """np.flatnonzero of a boolean ``mask`` by loops: numba's links some 300 lines of
-    generic code (ravel, its checks), loaded at the first call."""
-    n = 0
-    for i in range(mask.shape[0]):
-        if mask[i]:
-            n += 1
-    idx = np.empty(n, np.int64)
-    n = 0
-    for i in range(mask.shape[0]):
-        if mask[i]:
-            idx[n] = i
-            n += 1
-    return idx
-
-
 def _reset_loop(gesv, X, V, W, n_moving, la, node, lb, seg, t, normal, thickness, dt, share,
                 compliance, out, impulse):
     """The impulses of :func:`debspring.card_impact._impulses` and the reset velocities of
@@ -93,7 +77,7 @@ def _reset_loop(gesv, X, V, W, n_moving, la, node, lb, seg, t, normal, thickness
         approach[r] = _relative(V, la, node, lb, seg, t, normal, r)
     active = np.ones(m, np.bool_)
     for _ in range(PASSES):
-        idx = _flatnonzero(active)
+        idx = np.flatnonzero(active)
         if not len(idx):
             return False
         H = _delassus(W, n_moving, la, node, lb, seg, t, normal, idx)
@@ -155,8 +139,8 @@ def _relative_loop(field, la, node, lb, seg, t, normal, out):
 
 if kernels.COMPILED:
     _terms = kernels.numba.njit(cache=True, inline="always")(_terms)
-    kernels.compile_all(globals(), ("_relative", "_delassus", "_apply", "_flatnonzero",
-        "_reset_loop", "_relative_loop"))
+    kernels.compile_all(globals(), ("_relative", "_delassus", "_apply", "_reset_loop",
+        "_relative_loop"))
 
 
 def reset(velocities: dict[int, Array], weights: dict[int, Array], contacts,

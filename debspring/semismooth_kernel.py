@@ -51,12 +51,10 @@ def _rates(xs, A_alls, wheres, c):
     for i in range(c.shape[0]):
         g[i] = -c[i]
     for k in range(len(A_alls)):
+        own_all = np.flatnonzero(wheres[k] >= 0)
         ax = dense_kernels._mv(A_alls[k], xs[k])
-        j = 0
-        for r in range(wheres.shape[1]):   # the card's rows in order, not np.flatnonzero
-            if wheres[k, r] >= 0:
-                g[r] += ax[j]
-                j += 1
+        for j in range(len(own_all)):
+            g[own_all[j]] += ax[j]
     return g
 
 
@@ -186,8 +184,8 @@ def _stiffness(at, m, diag, rho):
     return True
 
 
-def _iterate(gbsv, gesv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, wheres,
-             xs, c, soft, pinned, active, stick, slip, lam_n, lam_t, switches, friction,
+def _iterate(gbsv, gesv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, wheres, xs, c,
+             soft, pinned, active, stick, slip, lam_n, lam_t, switches, friction,
              max_iterations, max_switches, cone_tolerance, compliance):
     """The iterations of :func:`debspring.semismooth.semismooth_solve` from the iterates
     ``xs`` (K, 2N) (updated in place) and the state arrays (in place): (outcome,
@@ -236,8 +234,7 @@ def _iterate(gbsv, gesv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, off
             return CONVERGED, it, fs, normals, tangentials
         if it == max_iterations:
             return FAILED, it, fs, normals, tangentials
-        ok, dlam, diag = _newton_step(gbsv, gesv, rows, lins_r, lins_ab, rr, soft, at,
-                                      compliance, xs)
+        ok, dlam, diag = _newton_step(gbsv, gesv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs)
         if not ok:
             return FAILED, it, fs, normals, tangentials
         for j in range(len(at)):                # lam + dlam, in place

@@ -182,9 +182,9 @@ def _cold_tolerances(cards, beam, scales, tol_terms, warm, extras, has_extra):
     return tols
 
 
-def _solve(gbsv, gesv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, ids,
-           beta_ends, contacts, active_in, pinned, fixed_ids, fixed_q, friction, thickness,
-           share, compliance, h, limits):
+def _solve(gbsv, gesv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, ids, beta_ends,
+           contacts, active_in, pinned, fixed_ids, fixed_q, friction, thickness, share,
+           compliance, h, limits):
     """semismooth_solve from its set-up to its result in one call: (outcome, iterations,
     the net forces f (K, N, 2), N, of the cards' last residuals and which cards have one,
     the normal and tangential contact forces (K, N, 2), N, active, stick, slip, force_n,
@@ -205,9 +205,9 @@ def _solve(gbsv, gesv, cards, beam, scales, tol_terms, warm, extras, has_extra, 
                                                                slip_in, force_n, force_t,
                                                                friction)
     outcome, iterations, fs, normals, tangentials = semismooth_kernel._iterate(
-        gbsv, gesv, cards, beam, scales, tol_terms, tols, A, D, offsets, wheres, xs, c, soft,
-        pinned, active, stick, slip, lam_n, lam_t, switches, friction, max_iterations,
-        max_switches, cone_tolerance, regularisation)
+        gbsv, gesv, cards, beam, scales, tol_terms, tols, A, D, offsets, wheres, xs, c, soft, pinned,
+        active, stick, slip, lam_n, lam_t, switches, friction, max_iterations, max_switches,
+        cone_tolerance, regularisation)
     n_cards = xs.shape[0]
     f_out, n_out, t_out = (np.zeros((n_cards, n_nodes, 2)), np.zeros((n_cards, n_nodes, 2)),
                            np.zeros((n_cards, n_nodes, 2)))
@@ -353,8 +353,7 @@ def solve(problems: dict, contacts, friction: float, thickness: float, complianc
             np.asarray(pinned, np.bool_), rest[0], rest[1], float(friction), float(thickness),
             float(share), float(compliance), float(problems[cards[0]].dt), limits)
     if PAIRS and len(cards) <= 2:         # the stacking in the compiled call too
-        out = _solve_pair(newton_kernel._GBSV, dense_kernels._GESV, terms[0], terms[-1],
-                          len(cards), *args)
+        out = _solve_pair(newton_kernel._GBSV, dense_kernels._GESV, terms[0], terms[-1], len(cards), *args)
     else:
         out = _solve(newton_kernel._GBSV, dense_kernels._GESV,
                      *semismooth_kernel._stack([problems[k] for k in cards]),
