@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import dense_kernels, kernels
+from . import kernels
 
 Array = NDArray[np.float64]
 
@@ -61,12 +61,11 @@ def _delassus(W, n_moving, la, node, lb, seg, t, normal, idx):
     return H
 
 
-def _reset_loop(gesv, X, V, W, n_moving, la, node, lb, seg, t, normal, thickness, dt, share,
+def _reset_loop(X, V, W, n_moving, la, node, lb, seg, t, normal, thickness, dt, share,
                 compliance, out, impulse):
     """The impulses of :func:`debspring.card_impact._impulses` and the reset velocities of
     the moving cards into ``out`` (n_moving, N, 2) and ``impulse`` (m,); False where no
-    row is left or the passes run out (``out`` then holds the start velocities). ``gesv``:
-    LAPACK's dense solve for :func:`debspring.dense_kernels._solve`."""
+    row is left or the passes run out (``out`` then holds the start velocities)."""
     m = len(la)
     target, approach = np.empty(m), np.empty(m)
     for r in range(m):
@@ -95,12 +94,11 @@ def _reset_loop(gesv, X, V, W, n_moving, la, node, lb, seg, t, normal, thickness
             H[p, p] += compliance * biggest
         # loops, not target[idx] - approach[idx], np.all(p_all >= 0) and impulse[idx] =
         # p_all: numba compiles array expressions and fancy indexing to long code
-        # (broadcasting, its error text) that is loaded at the first call; so is its
-        # np.linalg.solve, whose LAPACK call dense_kernels._solve makes
+        # (broadcasting, its error text) that is loaded at the first call
         rhs = np.empty(len(idx))
         for p in range(len(idx)):
             rhs[p] = target[idx[p]] - approach[idx[p]]
-        p_all = dense_kernels._solve(gesv, H, rhs)
+        p_all = np.linalg.solve(H, rhs)
         positive = True
         for p in range(len(idx)):
             positive = positive and p_all[p] >= 0.0
@@ -169,9 +167,8 @@ def reset(velocities: dict[int, Array], weights: dict[int, Array], contacts,
     at[ids] = np.arange(len(ids))
     out = np.array(V[:len(cards)])
     impulse = np.zeros(len(contacts))
-    _reset_loop(dense_kernels._GESV, X, V, W, len(cards), at[contacts.a], contacts.node,
-                at[contacts.b], contacts.segment,
-                np.ascontiguousarray(contacts.weight, dtype=float),
+    _reset_loop(X, V, W, len(cards), at[contacts.a], contacts.node, at[contacts.b],
+                contacts.segment, np.ascontiguousarray(contacts.weight, dtype=float),
                 np.ascontiguousarray(contacts.normal, dtype=float), float(thickness), float(dt),
                 float(share), float(compliance), out, impulse)
     return {k: out[i] for i, k in enumerate(cards)}, impulse

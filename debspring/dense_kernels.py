@@ -1,13 +1,10 @@
 """Small dense algebra for the compiled contact solves, each the NumPy or LAPACK call it
 replaces to the bit where it can be: NumPy's pairwise sum, matrix products that skip BLAS
-on empty operands, the multi-column band solve of
-:meth:`debspring.joint_solve._CardRows.back_substitute` (LAPACK gbsv) and the dense
-solve of numba's ``np.linalg.solve`` (LAPACK gesv).
+on empty operands, and the multi-column band solve of
+:meth:`debspring.joint_solve._CardRows.back_substitute` (LAPACK gbsv).
 """
 
 from __future__ import annotations
-
-import ctypes
 
 import numpy as np
 
@@ -100,53 +97,8 @@ def _back_substitute(gbsv, ab, r, cols):
     return b, ints[6] == 0 and np.isfinite(b).all()
 
 
-def _finite_or_raise(a, b):
-    """numba's np.linalg.solve check of its operands: LinAlgError where an entry of the
-    matrix ``a`` (n, n) or of ``b`` (n,) is not finite."""
-    for i in range(b.shape[0]):
-        finite = np.isfinite(b[i])
-        for j in range(a.shape[1]):
-            finite = finite and np.isfinite(a[i, j])
-        if not finite:
-            raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-
-
-def _solve(gesv, a, b):
-    """np.linalg.solve(a, b) of a square ``a`` (n, n) and ``b`` (n,), n > 0, as numba
-    compiles it, to the bit: the same LAPACK gesv (SciPy's, which numba's calls) on a
-    column-major copy of ``a`` and a copy of ``b``, and its LinAlgError where an entry
-    is not finite or the matrix is singular. Written out because numba's np.linalg.solve
-    links some 2,000 lines of generic code (layout copies, broadcasting checks, their
-    error text) into each caller, parsed again at every first call of a cached kernel."""
-    n = b.shape[0]
-    _finite_or_raise(a, b)
-    lu, x = np.empty(n * n), np.empty(n)
-    for j in range(n):
-        x[j] = b[j]
-        for i in range(n):
-            lu[j * n + i] = a[i, j]
-    # gesv's n, nrhs, lda, ldb, info, then its pivots: one allocation
-    ints = np.empty(5 + n, np.int32)
-    ints[0], ints[1], ints[2], ints[3], ints[4] = n, 1, n, n, 0
-    gesv(ints[0:].ctypes.data, ints[1:].ctypes.data, lu.ctypes.data, ints[2:].ctypes.data,
-         ints[5:].ctypes.data, x.ctypes.data, ints[3:].ctypes.data, ints[4:].ctypes.data)
-    if ints[4] != 0:
-        raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-    return x
-
-
-#: SciPy's LAPACK dgesv(n, nrhs, a, lda, ipiv, b, ldb, info), for :func:`_solve`: a
-#: ctypes pointer passed as an argument, not read as a global, so its callers cache.
-_GESV = None
-
 if kernels.COMPILED:
-    from numba.extending import get_cython_function_address
-
-    _GESV = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 8)(
-        get_cython_function_address("scipy.linalg.cython_lapack", "dgesv"))
     _nb = kernels.numba
-    _finite_or_raise = _nb.njit(cache=True)(_finite_or_raise)
-    _solve = _nb.njit(cache=True)(_solve)
     _block_sum = _nb.njit(cache=True)(_block_sum)
     _pairwise_sum = _nb.njit(cache=True)(_pairwise_sum)
     _mv = _nb.njit(cache=True)(_mv)

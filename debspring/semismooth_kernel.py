@@ -110,10 +110,9 @@ def _forces(rows, lam, normals, tangentials):
         tangentials[k] = kernels._difference(full, normals[k])
 
 
-def _newton_step(gbsv, gesv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
+def _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs):
     """joint_solve._newton_step: the cards' velocities (``xs``, in place) and the
-    multipliers' update through the Schur complement; (ok, dlam, |diag H|). ``gbsv``,
-    ``gesv``: LAPACK's band and dense solves (:func:`dense_kernels._solve`)."""
+    multipliers' update through the Schur complement; (ok, dlam, |diag H|)."""
     n_rows = len(at)
     H = np.zeros((n_rows, n_rows))
     rhs = np.empty(n_rows)       # -rr, by a loop (as _rates)
@@ -140,7 +139,7 @@ def _newton_step(gbsv, gesv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs
     shift = compliance * max(top, 1e-300)
     for j in range(n_rows):
         H[j, j] += soft[at[j]] + shift
-    dlam = dense_kernels._solve(gesv, H, rhs) if n_rows else rhs
+    dlam = np.linalg.solve(H, rhs) if n_rows else rhs
     for k in range(len(rows)):
         s = subs[k]
         step = dense_kernels._mv(s[1:].T, dlam[rows[k][0]])
@@ -184,7 +183,7 @@ def _stiffness(at, m, diag, rho):
     return True
 
 
-def _iterate(gbsv, gesv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, wheres, xs, c,
+def _iterate(gbsv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, offsets, wheres, xs, c,
              soft, pinned, active, stick, slip, lam_n, lam_t, switches, friction,
              max_iterations, max_switches, cone_tolerance, compliance):
     """The iterations of :func:`debspring.semismooth.semismooth_solve` from the iterates
@@ -234,7 +233,7 @@ def _iterate(gbsv, gesv, cards, beam, scales, tol_terms, tols, A_cat, D_cat, off
             return CONVERGED, it, fs, normals, tangentials
         if it == max_iterations:
             return FAILED, it, fs, normals, tangentials
-        ok, dlam, diag = _newton_step(gbsv, gesv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs)
+        ok, dlam, diag = _newton_step(gbsv, rows, lins_r, lins_ab, rr, soft, at, compliance, xs)
         if not ok:
             return FAILED, it, fs, normals, tangentials
         for j in range(len(at)):                # lam + dlam, in place
@@ -320,7 +319,7 @@ def iterate(problems: dict, cards: list[int], rates, state, x: dict, tol: dict,
     A = [rates.cards[k][2] for k in cards]
     offsets = np.concatenate([[0], np.cumsum([len(a) for a in A])]).astype(np.int64)
     xs = np.stack([np.asarray(x[k], float) for k in cards])
-    out = _iterate(newton_kernel._GBSV, dense_kernels._GESV, per_card, beam,
+    out = _iterate(newton_kernel._GBSV, per_card, beam,
                    np.stack([problems[k].scale for k in cards]),
                    np.array([problems[k].tolerance_terms for k in cards], float),
                    np.array([tol.get(k, -1.0) for k in cards]),

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import dense_kernels, kernels, newton_kernel, semismooth_kernel
+from . import kernels, newton_kernel, semismooth_kernel
 
 
 def _card_rows(a, node, b, segment, weight, normal, ids, n_nodes, beta_ends):
@@ -182,7 +182,7 @@ def _cold_tolerances(cards, beam, scales, tol_terms, warm, extras, has_extra):
     return tols
 
 
-def _solve(gbsv, gesv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, ids, beta_ends,
+def _solve(gbsv, cards, beam, scales, tol_terms, warm, extras, has_extra, xs, ids, beta_ends,
            contacts, active_in, pinned, fixed_ids, fixed_q, friction, thickness, share,
            compliance, h, limits):
     """semismooth_solve from its set-up to its result in one call: (outcome, iterations,
@@ -205,7 +205,7 @@ def _solve(gbsv, gesv, cards, beam, scales, tol_terms, warm, extras, has_extra, 
                                                                slip_in, force_n, force_t,
                                                                friction)
     outcome, iterations, fs, normals, tangentials = semismooth_kernel._iterate(
-        gbsv, gesv, cards, beam, scales, tol_terms, tols, A, D, offsets, wheres, xs, c, soft, pinned,
+        gbsv, cards, beam, scales, tol_terms, tols, A, D, offsets, wheres, xs, c, soft, pinned,
         active, stick, slip, lam_n, lam_t, switches, friction, max_iterations, max_switches,
         cone_tolerance, regularisation)
     n_cards = xs.shape[0]
@@ -288,11 +288,11 @@ def _stack_pair(first, second, n_cards):
     return cards, (a0[4], a0[5], float(a0[6]), float(a0[7]), a0[8], int(a0[9]), a0[17])
 
 
-def _solve_pair(gbsv, gesv, first, second, n_cards, *rest):
+def _solve_pair(gbsv, first, second, n_cards, *rest):
     """:func:`_solve` of one card or two from their terms as :func:`newton_kernel.bind`
     keeps them (``first``, ``second``): the stacking in the call too."""
     cards, beam = _stack_pair(first, second, n_cards)
-    return _solve(gbsv, gesv, cards, beam, *rest)
+    return _solve(gbsv, cards, beam, *rest)
 
 #: Off: a solve of one card or two stacks its cards' terms in Python too
 #: (semismooth_kernel._stack, as a solve of three cards or more does).
@@ -353,10 +353,9 @@ def solve(problems: dict, contacts, friction: float, thickness: float, complianc
             np.asarray(pinned, np.bool_), rest[0], rest[1], float(friction), float(thickness),
             float(share), float(compliance), float(problems[cards[0]].dt), limits)
     if PAIRS and len(cards) <= 2:         # the stacking in the compiled call too
-        out = _solve_pair(newton_kernel._GBSV, dense_kernels._GESV, terms[0], terms[-1], len(cards), *args)
+        out = _solve_pair(newton_kernel._GBSV, terms[0], terms[-1], len(cards), *args)
     else:
-        out = _solve(newton_kernel._GBSV, dense_kernels._GESV,
-                     *semismooth_kernel._stack([problems[k] for k in cards]),
+        out = _solve(newton_kernel._GBSV, *semismooth_kernel._stack([problems[k] for k in cards]),
                      *args)
     outcome, iterations, fs, f_set, normals, tangentials = out[:6]
     for i, k in enumerate(cards):

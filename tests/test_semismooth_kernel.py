@@ -89,26 +89,6 @@ def test_pairwise_sum_is_numpys():
         assert dense_kernels._pairwise_sum(a) == (np.add.reduce(a) if n else 0.0)
 
 
-def test_dense_solve_is_numbas_linalg_solve_to_the_bit():
-    numba = pytest.importorskip("numba")
-    reference = numba.njit(lambda a, b: np.linalg.solve(a, b))
-    rng = np.random.default_rng(2)
-    for trial in range(300):
-        n = int(rng.integers(1, 50))
-        a = rng.standard_normal((n, n)) * 10.0 ** rng.integers(-8, 8)
-        if trial % 3 == 0:            # symmetric positive definite, as a Delassus matrix
-            a = a @ a.T + np.diag(rng.random(n) * 1e-6)
-        b = rng.standard_normal(n)
-        x = dense_kernels._solve(dense_kernels._GESV, a, b)
-        assert np.array_equal(x.view(np.int64), reference(a, b).view(np.int64))
-    for a, b, text in ((np.zeros((3, 3)), np.ones(3), "singular"),
-                       (np.array([[np.nan]]), np.ones(1), "infs or NaNs"),
-                       (np.eye(2), np.array([1.0, np.inf]), "infs or NaNs")):
-        for solve in (reference, lambda a, b: dense_kernels._solve(dense_kernels._GESV, a, b)):
-            with pytest.raises(np.linalg.LinAlgError, match=text):
-                solve(a, b)
-
-
 def test_it_leaves_a_card_without_compiled_terms_to_python():
     beam, q, problem, cands = _bent_onto_rest(0.3)
     del problem._kernel_terms
