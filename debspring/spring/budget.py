@@ -345,7 +345,7 @@ class Books:
         energies stay those the account of its last step booked at these positions (a
         card's state changes only by accounted steps): recomputing them cost a NumPy
         evaluation of the beam each time the held card is put back to sleep in the hand,
-        at most world steps of a release."""
+        at most once a world step of a release."""
         b = c.summary.budget
         setattr(b, mechanism, getattr(b, mechanism) + b.kinetic)
         b.kinetic = 0.0

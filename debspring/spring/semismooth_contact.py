@@ -59,11 +59,10 @@ def _settled(contacts: coupling.CardContacts, sol, where: NDArray[np.bool_]
     stick, slip and multipliers (N) the solve left them."""
     if not np.count_nonzero(where):
         return selected(contacts, where)
-    c = contacts
-    return coupling.CardContacts(c.a[where], c.node[where], c.b[where], c.segment[where],
-                                 c.weight[where], c.normal[where], c.side[where],
-                                 sol.stick[where], sol.slip[where], sol.force_n[where],
-                                 sol.force_t[where], c.fresh[where], c.switches[where])
+    out = contacts.take(where)      # a copy: the solve's figures go into it, not into contacts
+    out.stick, out.slip = sol.stick[where], sol.slip[where]
+    out.force_n, out.force_t = sol.force_n[where], sol.force_t[where]
+    return out
 
 
 class _SemismoothPasses(Passes):
