@@ -34,21 +34,21 @@ def test_gives_back_when_the_block_raises():
     assert gc.get_freeze_count() == 0
 
 
+# (a frozen object that its last reference leaves is freed all the same, so the frozen
+# count may drop by a few between two reads: the tests ask whether objects are frozen)
 def test_nested_blocks_unfreeze_at_the_outermost_end():
     with frozen_heap():
-        outer = gc.get_freeze_count()
         with frozen_heap():
             pass
-        assert gc.get_freeze_count() == outer
+        assert gc.get_freeze_count() > 0      # the inner block left the freeze
     assert gc.get_freeze_count() == 0
 
 
 def test_a_callers_own_freeze_stays():
     gc.freeze()
-    mine = gc.get_freeze_count()
     with frozen_heap():
         pass
-    assert gc.get_freeze_count() == mine
+    assert gc.get_freeze_count() > 0          # not unfrozen: the caller's freeze
 
 
 def test_card_spring_runs_frozen_and_gives_back(monkeypatch):
